@@ -1,0 +1,40 @@
+# Two commands set everything up on a fresh machine (Python 3.11 + a C compiler):
+#   make reproduce   -> installs everything, runs the full reproduction (the main job)
+#   make test        -> installs everything, runs the test suite
+PYTHON ?= python3.11
+VENV   ?= .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+OUT    ?= results
+
+.PHONY: reproduce test setup system-deps benchmarks clean
+
+$(STAMP): pyproject.toml
+	@command -v $(PYTHON) >/dev/null || { echo "need $(PYTHON) on PATH"; exit 1; }
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e ".[test]"
+	touch $(STAMP)
+
+# Offscreen OpenGL for MuJoCo's renderer (snapshots, video): Debian's OSMesa.
+system-deps:
+	@if ! ldconfig -p 2>/dev/null | grep -q libOSMesa; then \
+	  if command -v apt-get >/dev/null && [ "$$(id -u)" = 0 ]; then \
+	    (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libosmesa6 >/dev/null) \
+	      || echo "warning: could not install libosmesa6; pictures will be skipped with a message"; \
+	  else echo "note: libosmesa6 missing and apt-get unavailable; pictures will be skipped with a message"; fi; \
+	fi
+
+setup: $(STAMP) system-deps
+
+reproduce: setup
+	MUJOCO_GL=osmesa $(BIN)/dqadmittance reproduce --out $(OUT)
+
+test: setup
+	MUJOCO_GL=osmesa $(BIN)/python -m pytest -q
+
+benchmarks: setup
+	$(BIN)/python benchmarks/run_all.py
+
+clean:
+	rm -rf $(VENV) .pytest_cache .hypothesis

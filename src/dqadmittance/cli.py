@@ -1,0 +1,65 @@
+"""Command line: ``dqadmittance <command>``."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+import numpy as np
+
+from .errors import DQAdmittanceError
+
+
+def _cmd_model(args: argparse.Namespace) -> int:
+    from .robots import robot
+    from .robots.card import condition_numbers, model_card, plot_condition_histogram
+
+    arm = robot(args.name, armature=args.armature)
+    stats = condition_numbers(arm, count=args.samples, seed=args.seed)
+    print(model_card(arm, stats))
+    if args.plot:
+        plot_condition_histogram(stats, args.plot)
+        print(f"histogram written to {args.plot}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="dqadmittance", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("model", help="print a robot's model card")
+    p.add_argument("name", help="robot name (lwr4)")
+    p.add_argument("--armature", type=float, default=0.0, help="reflected rotor inertia per joint [kg m^2] (default 0)")
+    p.add_argument("--samples", type=int, default=2000, help="random configurations for cond(M) (default 2000)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--plot", metavar="FILE", help="write a histogram of cond(M) (PNG)")
+    p.set_defaults(func=_cmd_model)
+    _register_more(sub)
+    return parser
+
+
+def _register_more(sub) -> None:
+    """Commands of the later layers (simulate, wrench, campaign, reproduce, report)."""
+    try:
+        from .experiments import commands
+    except ImportError:
+        return
+    commands.register(sub)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except DQAdmittanceError as err:
+        print(f"dqadmittance: error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("dqadmittance: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    np.set_printoptions(suppress=True)
+    sys.exit(main())

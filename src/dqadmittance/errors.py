@@ -1,0 +1,67 @@
+"""Exception types of dqadmittance.
+
+Every error raised at the public boundary is a :class:`DQAdmittanceError`; the message says
+what was wrong and what is allowed, and the exception carries its evidence as attributes.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+
+class DQAdmittanceError(Exception):
+    """Base class of every exception raised by dqadmittance."""
+
+
+class InvalidInputError(DQAdmittanceError, ValueError):
+    """An argument has the wrong shape, type, sign or is not finite."""
+
+
+class UnknownNameError(DQAdmittanceError, KeyError):
+    """A name (robot, controller, preset) is not registered; the message lists the known ones."""
+
+    def __init__(self, kind: str, name: str, known: list[str] | tuple[str, ...]):
+        self.kind = kind
+        self.name = name
+        self.known = tuple(sorted(known))
+        super().__init__(f"unknown {kind} {name!r}; known: {', '.join(self.known)}")
+
+    def __str__(self) -> str:  # KeyError would otherwise quote the message
+        return self.args[0]
+
+
+class ConfigError(DQAdmittanceError, ValueError):
+    """A configuration key is unknown, of the wrong type or out of range."""
+
+
+class NonFiniteError(DQAdmittanceError, FloatingPointError):
+    """A controller input or output is NaN or infinite.
+
+    Attributes:
+        step: control step index at which it happened (``None`` outside a loop).
+        what: name of the offending quantity.
+        values: the offending values.
+    """
+
+    def __init__(self, what: str, values: Any, step: int | None = None):
+        self.what = what
+        self.values = values
+        self.step = step
+        where = "" if step is None else f" at step {step}"
+        super().__init__(f"non-finite {what}{where}: {values!r}")
+
+
+class DivergenceError(DQAdmittanceError, RuntimeError):
+    """The simulation diverged (non-finite state or speed beyond the bound); the trial stopped.
+
+    Attributes:
+        reason: why the trial was stopped.
+        step: control step index.
+        log: the partial trial log up to the stop (may be ``None``).
+    """
+
+    def __init__(self, reason: str, step: int, log: Any = None):
+        self.reason = reason
+        self.step = step
+        self.log = log
+        super().__init__(f"simulation stopped at step {step}: {reason}")

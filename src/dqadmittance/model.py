@@ -1,0 +1,156 @@
+"""The robot model the controllers use: one call per control step returns every term.
+
+Kinematics (x, J, J̇) come from dqrobotics' DH serial manipulator, dynamics (M, C, g) from
+Pinocchio; both are built from the same parameter table (:mod:`dqadmittance.robots`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+from dqrobotics import DQ, E_, k_, vec8
+from dqrobotics.robot_modeling import DQ_SerialManipulatorDH
+
+from .errors import InvalidInputError
+from .robots.mjcf import MjcfExtras, build_mjcf
+from .robots.params import RobotParams, _positive_vector
+from .robots.pinocchio_model import EFFECTOR_FRAME, build_pinocchio_model
+
+
+@dataclass(frozen=True)
+class ModelTerms:
+    """Everything a controller needs at one configuration (q, q̇). Base frame, SI units.
+
+    Attributes:
+        x: effector (flange) pose, unit DQ.
+        x_vec: ``vec8 x``, shape (8,).
+        J: pose Jacobian, ``vec8 ẋ = J q̇``, shape (8, n).
+        J_dot: its time derivative along q̇, shape (8, n).
+        M: joint-space inertia matrix (eq. 19), symmetric, shape (n, n) [kg m²].
+        C: Coriolis/centrifugal matrix, ``C q̇`` the Coriolis torque, shape (n, n).
+        g: gravity torque, shape (n,) [N m].
+    """
+
+    x: DQ
+    x_vec: np.ndarray
+    J: np.ndarray
+    J_dot: np.ndarray
+    M: np.ndarray
+    C: np.ndarray
+    g: np.ndarray
+
+
+def _check_joint_vector(value, n: int, name: str) -> np.ndarray:
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != (n,):
+        raise InvalidInputError(f"{name} must have shape ({n},), got {arr.shape}")
+    if not np.isfinite(arr).all():
+        raise InvalidInputError(f"{name} must be finite (no NaN/Inf), got {arr}")
+    return arr
+
+
+class RobotModel:
+    """A serial arm: dqrobotics kinematics + Pinocchio dynamics from one parameter table.
+
+    Args:
+        params: the parameter table (see :func:`dqadmittance.robots.load_lwr4_params`).
+        armature: reflected rotor inertia per joint [kg m²], scalar or shape (n,), added to the
+            diagonal of M (both in Pinocchio and in the MJCF); default none.
+
+    Attributes:
+        params, armature, n, kinematics (``DQ_SerialManipulatorDH`` with the flange set as
+        effector), pin_model, pin_data.
+    """
+
+    def __init__(self, params: RobotParams, armature: float | np.ndarray = 0.0):
+        self.params = params
+        self.n = params.n
+        self.armature = _positive_vector(armature, self.n, "armature", allow_zero=True)
+        dh = np.vstack([params.theta, params.d, params.a, params.alpha, np.zeros(self.n)])
+        self.kinematics = DQ_SerialManipulatorDH(dh)
+        self.kinematics.set_effector(1 + 0.5 * E_ * k_ * params.flange_offset)
+        self.kinematics.set_lower_q_limit(params.q_min)
+        self.kinematics.set_upper_q_limit(params.q_max)
+        self.kinematics.set_lower_q_dot_limit(-params.qd_max)
+        self.kinematics.set_upper_q_dot_limit(params.qd_max)
+        self.pin_model = build_pinocchio_model(params, self.armature)
+        self.pin_data = self.pin_model.createData()
+        self.effector_frame_id = self.pin_model.getFrameId(EFFECTOR_FRAME)
+
+    # -- limits ---------------------------------------------------------------------------
+    @property
+    def q_min(self) -> np.ndarray:
+        return self.params.q_min
+
+    @property
+    def q_max(self) -> np.ndarray:
+        return self.params.q_max
+
+    @property
+    def qd_max(self) -> np.ndarray:
+        return self.params.qd_max
+
+    @property
+    def tau_max(self) -> np.ndarray:
+        return self.params.tau_max
+
+    # -- per-step terms -------------------------------------------------------------------
+    def terms(self, q, dq) -> ModelTerms:
+        """All model terms at (q [rad], q̇ [rad/s]), both shape (n,). One call per control step."""
+        q = _check_joint_vector(q, self.n, "q")
+        dq = _check_joint_vector(dq, self.n, "dq")
+        kin = self.kinematics
+        x = kin.fkm(q)
+        model, data = self.pin_model, self.pin_data
+        M = pin.crba(model, data, q)
+        M = np.triu(M) + np.triu(M, 1).T
+        C = pin.computeCoriolisMatrix(model, data, q, dq).copy()
+        g = pin.computeGeneralizedGravity(model, data, q).copy()
+        return ModelTerms(
+            x=x,
+            x_vec=vec8(x),
+            J=kin.pose_jacobian(q),
+            J_dot=kin.pose_jacobian_derivative(q, dq),
+            M=M,
+            C=C,
+            g=g,
+        )
+
+    def fkm(self, q) -> DQ:
+        """Effector pose (unit DQ) at q."""
+        return self.kinematics.fkm(_check_joint_vector(q, self.n, "q"))
+
+    def mass_matrix(self, q) -> np.ndarray:
+        """Symmetric M(q), shape (n, n)."""
+        M = pin.crba(self.pin_model, self.pin_data, _check_joint_vector(q, self.n, "q"))
+        return np.triu(M) + np.triu(M, 1).T
+
+    def gravity(self, q) -> np.ndarray:
+        """g(q) [N m], shape (n,)."""
+        return pin.computeGeneralizedGravity(self.pin_model, self.pin_data, _check_joint_vector(q, self.n, "q")).copy()
+
+    def forward_dynamics(self, q, dq, tau) -> np.ndarray:
+        """q̈ of ``M q̈ + C q̇ + g = τ`` by Pinocchio's ABA (armature included)."""
+        q = _check_joint_vector(q, self.n, "q")
+        dq = _check_joint_vector(dq, self.n, "dq")
+        tau = _check_joint_vector(tau, self.n, "tau")
+        return pin.aba(self.pin_model, self.pin_data, q, dq, tau).copy()
+
+    def mjcf(self, **kwargs) -> str:
+        """The MuJoCo MJCF of this arm (same table, same armature). See :func:`build_mjcf`."""
+        kwargs.setdefault("armature", self.armature)
+        return build_mjcf(self.params, **kwargs)
+
+    def random_configurations(self, count: int, seed: int = 0) -> np.ndarray:
+        """``count`` configurations uniform within the joint limits, shape (count, n)."""
+        rng = np.random.default_rng(seed)
+        return rng.uniform(self.q_min, self.q_max, size=(count, self.n))
+
+    def within_limits(self, q) -> bool:
+        q = np.asarray(q, dtype=float)
+        return bool(np.all(q >= self.q_min) and np.all(q <= self.q_max))
+
+
+__all__ = ["ModelTerms", "RobotModel", "MjcfExtras"]

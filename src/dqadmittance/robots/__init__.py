@@ -1,0 +1,43 @@
+"""Robot parameter tables and the models built from them."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import UnknownNameError
+from .mjcf import MjcfExtras, build_mjcf
+from .params import RobotParams, load_lwr4_params
+from .pinocchio_model import build_pinocchio_model
+
+ROBOTS = ("lwr4",)
+
+
+def lwr4(armature: float | np.ndarray = 0.0, link_scale: float | np.ndarray = 1.0, *, dynamics: str = "physical_equivalent"):
+    """The KUKA LWR4+ model (dqrobotics DH kinematics with the flange, Pinocchio dynamics).
+
+    Args:
+        armature: reflected rotor inertia per joint [kg m²] (scalar or shape (7,)), added to
+            M's diagonal in the Pinocchio model and in the MJCF. Default 0 (link side only).
+        link_scale: factor on every link's mass and inertia (scalar or (7,)): a model with a
+            relative parameter error. Default 1.
+        dynamics: which inertial table, ``"physical_equivalent"`` (default) or ``"as_published"``.
+
+    Returns:
+        :class:`dqadmittance.model.RobotModel`.
+    """
+    from ..model import RobotModel
+
+    params = load_lwr4_params(dynamics=dynamics)
+    if not np.all(np.asarray(link_scale) == 1.0):
+        params = params.scaled(link_scale)
+    return RobotModel(params, armature=armature)
+
+
+def robot(name: str, **kwargs):
+    """Build a robot by name (``"lwr4"``); an unknown name lists the known ones."""
+    if name == "lwr4":
+        return lwr4(**kwargs)
+    raise UnknownNameError("robot", name, ROBOTS)
+
+
+__all__ = ["ROBOTS", "RobotParams", "MjcfExtras", "build_mjcf", "build_pinocchio_model", "load_lwr4_params", "lwr4", "robot"]

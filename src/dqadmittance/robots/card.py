@@ -1,0 +1,89 @@
+"""The model card: parameters with their sources, total mass and the conditioning of M(q)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..model import RobotModel
+
+Q_PAPER = np.array([0.0, 0.5, np.pi / 2, -np.pi / 2, 0.0, 0.0, 0.0])
+
+
+@dataclass(frozen=True)
+class CondStats:
+    """cond(M) over seeded random configurations and at the paper's q(0)."""
+
+    samples: np.ndarray
+    at_paper_q0: float
+
+    @property
+    def summary(self) -> tuple[float, float, float]:
+        return float(self.samples.min()), float(np.median(self.samples)), float(self.samples.max())
+
+
+def condition_numbers(robot: RobotModel, count: int = 2000, seed: int = 0) -> CondStats:
+    """cond(M(q)) at ``count`` configurations uniform within the joint limits (seeded)."""
+    qs = robot.random_configurations(count, seed=seed)
+    conds = np.array([np.linalg.cond(robot.mass_matrix(q)) for q in qs])
+    return CondStats(conds, float(np.linalg.cond(robot.mass_matrix(Q_PAPER))))
+
+
+def model_card(robot: RobotModel, stats: CondStats) -> str:
+    """Plain-text model card."""
+    p = robot.params
+    deg = np.degrees
+    lines = [f"Robot model card: {p.name} (KUKA LWR4+), {p.n} revolute joints", ""]
+    lines.append("Kinematics (standard DH; A_i = Rz(theta_i+q_i) Tz(d_i) Tx(a_i) Rx(alpha_i))")
+    lines.append("  joint   d [m]    a [m]   alpha [rad]")
+    for i in range(p.n):
+        lines.append(f"  {i + 1:>5} {p.d[i]:7.3f} {p.a[i]:8.3f} {p.alpha[i]:+11.6f}")
+    lines.append(f"  effector: flange {p.flange_offset:.3f} m along z7 of DH frame 7")
+    lines.append(f"  source: {p.sources['kinematics']}")
+    lines.append(f"  flange source: {p.sources['flange']}")
+    lines.append("")
+    lines.append("Link dynamics (mass [kg], CoM in DH frame i [m], principal inertias about CoM [kg m^2])")
+    for i in range(p.n):
+        eig = np.linalg.eigvalsh(p.inertia[i])
+        com = " ".join(f"{c:+.4f}" for c in p.com[i])
+        lines.append(f"  link {i + 1}: m = {p.mass[i]:6.3f}  com = [{com}]  I = [{eig[0]:.2e} {eig[1]:.2e} {eig[2]:.2e}]")
+    lines.append(f"  total moving mass: {p.total_mass:.3f} kg")
+    lines.append(f"  source: {p.sources['dynamics']}")
+    lines.append(f"  armature in this model [kg m^2]: {np.array2string(robot.armature, precision=3)}")
+    lines.append("")
+    lines.append("Limits")
+    lines.append(f"  q     [deg]   : +-{np.array2string(deg(p.q_max), precision=0)}")
+    lines.append(f"  qdot  [deg/s] : +-{np.array2string(deg(p.qd_max), precision=0)}")
+    lines.append(f"  tau   [N m]   : +-{np.array2string(p.tau_max, precision=0)}")
+    lines.append(f"  source: {p.sources['limits']}")
+    lines.append("")
+    lines.append("Identified motor-side data of the real arm (not in the link model; used by the testbed)")
+    lines.append(f"  Coulomb [N m]        : {np.array2string(p.coulomb, precision=2)}")
+    lines.append(f"  viscous [N m s/rad]  : {np.array2string(p.viscous, precision=2)}")
+    lines.append(f"  rotor inertia [kg m2]: {np.array2string(p.rotor_inertia, precision=3)}")
+    lines.append(f"  source: {p.sources['friction']}")
+    lines.append("")
+    cmin, cmed, cmax = stats.summary
+    lines.append(f"cond(M) over {stats.samples.size} random configurations (uniform in the joint limits, seeded):")
+    lines.append(f"  min {cmin:.4g}   median {cmed:.4g}   max {cmax:.4g}")
+    lines.append(f"cond(M) at the paper's q(0) = [0, 0.5, pi/2, -pi/2, 0, 0, 0]: {stats.at_paper_q0:.4g}")
+    return "\n".join(lines)
+
+
+def plot_condition_histogram(stats: CondStats, path: str, title: str = "LWR4+ cond(M)") -> None:
+    """Write a histogram of log10 cond(M) as PNG (or any format matplotlib infers from ``path``)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 3.5), layout="constrained")
+    ax.hist(np.log10(stats.samples), bins=50, color="tab:blue", alpha=0.8)
+    ax.axvline(np.log10(stats.at_paper_q0), color="tab:red", label=f"paper q(0): {stats.at_paper_q0:.3g}")
+    ax.set_xlabel("log10 cond(M)")
+    ax.set_ylabel(f"configurations (of {stats.samples.size})")
+    ax.set_title(title)
+    ax.legend()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)

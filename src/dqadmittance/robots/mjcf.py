@@ -1,0 +1,139 @@
+"""Generate the MuJoCo MJCF of a standard-DH arm from the same :class:`RobotParams` table.
+
+Each MuJoCo body i carries joint i at its origin (hinge about local z) and link i's inertia,
+placed exactly as in :mod:`.pinocchio_model` (the same placement functions are used), so the
+two models share one source of truth.  The site ``"effector"`` is the flange frame.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from .params import RobotParams, _positive_vector
+from .pinocchio_model import effector_placement, joint_placement, link_inertia_in_joint_frame
+
+EFFECTOR_SITE = "effector"
+
+
+@dataclass(frozen=True)
+class MjcfExtras:
+    """XML fragments spliced into the generated model (used by the simulated testbed).
+
+    Attributes:
+        effector: children of the last link, in the effector (flange) frame, e.g. a sensor
+            site, a tool plate.
+        worldbody: extra children of ``<worldbody>`` (floor, free bodies such as a payload).
+        sensor: extra ``<sensor>`` children.
+        equality: extra ``<equality>`` children.
+        default: extra ``<default>`` children.
+    """
+
+    effector: str = ""
+    worldbody: str = ""
+    sensor: str = ""
+    equality: str = ""
+    default: str = ""
+
+
+def _fmt(values) -> str:
+    return " ".join(f"{float(v):.17g}" for v in np.ravel(values))
+
+
+def _quat_wxyz(rot: np.ndarray) -> np.ndarray:
+    xyzw = pin.Quaternion(rot).coeffs()
+    return np.array([xyzw[3], xyzw[0], xyzw[1], xyzw[2]])
+
+
+def build_mjcf(
+    params: RobotParams,
+    *,
+    armature: np.ndarray | float = 0.0,
+    damping: np.ndarray | float = 0.0,
+    frictionloss: np.ndarray | float = 0.0,
+    timestep: float = 1e-3,
+    integrator: str = "RK4",
+    extras: MjcfExtras | None = None,
+) -> str:
+    """Return the MJCF (XML text) of the arm, torque-driven with the table's torque limits.
+
+    Args:
+        params: the parameter table.
+        armature: reflected rotor inertia per joint [kg m²] (scalar or shape (n,)).
+        damping: viscous joint friction [N m s/rad].
+        frictionloss: Coulomb joint friction [N m].
+        timestep: physics step [s].
+        integrator: MuJoCo integrator name (``"RK4"``, ``"Euler"``, ``"implicit"``,
+            ``"implicitfast"``).
+        extras: XML fragments for the testbed.
+    """
+    n = params.n
+    arm = _positive_vector(armature, n, "armature", allow_zero=True)
+    damp = _positive_vector(damping, n, "damping", allow_zero=True)
+    fric = _positive_vector(frictionloss, n, "frictionloss", allow_zero=True)
+    ex = extras or MjcfExtras()
+    indent = "  "
+    bodies_open: list[str] = []
+    for i in range(n):
+        place = joint_placement(params, i)
+        inertia = link_inertia_in_joint_frame(params, i)
+        ic = inertia.inertia  # about the CoM, joint-frame axes
+        full = [ic[0, 0], ic[1, 1], ic[2, 2], ic[0, 1], ic[0, 2], ic[1, 2]]
+        nxt = (effector_placement(params) if i == n - 1 else joint_placement(params, i + 1)).translation
+        pad = indent * (i + 2)
+        lines = [
+            f'{pad}<body name="link{i + 1}" pos="{_fmt(place.translation)}" quat="{_fmt(_quat_wxyz(place.rotation))}">',
+            f'{pad}{indent}<joint name="joint{i + 1}" type="hinge" axis="0 0 1" '
+            f'range="{params.q_min[i]:.17g} {params.q_max[i]:.17g}" limited="true" '
+            f'armature="{arm[i]:.17g}" damping="{damp[i]:.17g}" frictionloss="{fric[i]:.17g}"/>',
+            f'{pad}{indent}<inertial pos="{_fmt(inertia.lever)}" mass="{inertia.mass:.17g}" fullinertia="{_fmt(full)}"/>',
+        ]
+        if np.linalg.norm(nxt) > 1e-9:
+            lines.append(f'{pad}{indent}<geom class="link" type="capsule" fromto="0 0 0 {_fmt(nxt)}"/>')
+        lines.append(f'{pad}{indent}<geom class="link" type="sphere" size="0.065"/>')
+        bodies_open.append("\n".join(lines))
+    eff = effector_placement(params)
+    last_pad = indent * (n + 2)
+    effector_body = (
+        f'{last_pad}<body name="flange" pos="{_fmt(eff.translation)}" quat="{_fmt(_quat_wxyz(eff.rotation))}">\n'
+        f'{last_pad}{indent}<site name="{EFFECTOR_SITE}" size="0.01" rgba="1 0 0 1"/>\n'
+        f"{ex.effector}\n"
+        f"{last_pad}</body>"
+    )
+    closing = "\n".join(f"{indent * (i + 2)}</body>" for i in reversed(range(n)))
+    motors = "\n".join(
+        f'    <motor name="tau{i + 1}" joint="joint{i + 1}" gear="1" ctrllimited="true" '
+        f'ctrlrange="{-params.tau_max[i]:.17g} {params.tau_max[i]:.17g}"/>'
+        for i in range(n)
+    )
+    return f"""<mujoco model="{params.name}">
+  <compiler angle="radian" autolimits="true"/>
+  <option timestep="{timestep:.17g}" integrator="{integrator}" gravity="0 0 -9.81"/>
+  <visual><global offwidth="960" offheight="720"/></visual>
+  <default>
+    <default class="link"><geom size="0.06" contype="0" conaffinity="0" rgba="1 0.45 0.1 1" mass="0"/></default>
+{ex.default}
+  </default>
+  <worldbody>
+    <light pos="0 0 3" dir="0 0 -1" diffuse="0.8 0.8 0.8"/>
+    <light pos="1.5 -1.5 2" dir="-1 1 -1" diffuse="0.4 0.4 0.4"/>
+    <geom name="floor" type="plane" size="2 2 0.05" rgba="0.85 0.85 0.85 1" contype="0" conaffinity="0"/>
+    <geom name="base" type="cylinder" fromto="0 0 0 0 0 0.11" size="0.08" rgba="0.3 0.3 0.3 1" contype="0" conaffinity="0"/>
+{ex.worldbody}
+{chr(10).join(bodies_open)}
+{effector_body}
+{closing}
+  </worldbody>
+  <actuator>
+{motors}
+  </actuator>
+  <sensor>
+{ex.sensor}
+  </sensor>
+  <equality>
+{ex.equality}
+  </equality>
+</mujoco>
+"""

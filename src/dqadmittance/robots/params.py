@@ -1,0 +1,151 @@
+"""The robot parameter table: one source of truth for kinematics, inertia and limits.
+
+The LWR4+ table ships as ``robots/lwr4/params.yaml`` (a copy of ``shared/models/lwr4``, with the
+public source of every block).  The Pinocchio model and the MuJoCo MJCF are both built from a
+:class:`RobotParams`, so they cannot drift apart.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from importlib import resources
+
+import numpy as np
+import yaml
+
+from ..errors import InvalidInputError
+
+_N_LWR4 = 7
+
+
+@dataclass(frozen=True)
+class RobotParams:
+    """Kinematic (standard DH), inertial and limit data of a serial arm. SI units.
+
+    Attributes:
+        name: robot name.
+        d, a, alpha, theta: standard-DH parameters, shape (n,); ``A_i = Rz(θ_i+q_i) Tz(d_i)
+            Tx(a_i) Rx(α_i)``; joint i turns about z_{i-1}.
+        flange_offset: effector offset along z_n of DH frame n [m].
+        mass: link masses [kg], shape (n,).
+        com: link centres of mass in DH frame i [m], shape (n, 3).
+        inertia: inertia tensors about the CoM, axes of DH frame i [kg m²], shape (n, 3, 3).
+        q_min, q_max: joint position limits [rad]; qd_max: speed limits [rad/s];
+        tau_max: torque limits [N m], each shape (n,).
+        coulomb, viscous, rotor_inertia: identified motor-side friction [N m], [N m s/rad] and
+            reflected rotor inertia [kg m²] of the real arm (see ``SOURCES.md``), shape (n,).
+        sources: the ``source`` text of each block.
+    """
+
+    name: str
+    d: np.ndarray
+    a: np.ndarray
+    alpha: np.ndarray
+    theta: np.ndarray
+    flange_offset: float
+    mass: np.ndarray
+    com: np.ndarray
+    inertia: np.ndarray
+    q_min: np.ndarray
+    q_max: np.ndarray
+    qd_max: np.ndarray
+    tau_max: np.ndarray
+    coulomb: np.ndarray
+    viscous: np.ndarray
+    rotor_inertia: np.ndarray
+    sources: dict[str, str] = field(default_factory=dict)
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return int(self.d.shape[0])
+
+    @property
+    def total_mass(self) -> float:
+        """Total moving mass [kg]."""
+        return float(self.mass.sum())
+
+    def scaled(self, link_scale: float | np.ndarray) -> "RobotParams":
+        """Return a copy with each link's mass and inertia tensor multiplied by ``link_scale``.
+
+        Used to give a controller a model with a relative error on the link parameters
+        (CoM positions unchanged).
+
+        Args:
+            link_scale: a positive factor, or one per link, shape (n,).
+        """
+        s = _positive_vector(link_scale, self.n, "link_scale")
+        return replace(self, mass=self.mass * s, inertia=self.inertia * s[:, None, None])
+
+
+def _positive_vector(value: float | np.ndarray, n: int, name: str, allow_zero: bool = False) -> np.ndarray:
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 0:
+        arr = np.full(n, float(arr))
+    if arr.shape != (n,):
+        raise InvalidInputError(f"{name} must be a scalar or shape ({n},), got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise InvalidInputError(f"{name} must be finite, got {arr}")
+    if np.any(arr < 0) or (not allow_zero and np.any(arr == 0)):
+        rule = ">= 0" if allow_zero else "> 0"
+        raise InvalidInputError(f"{name} must be {rule}, got {arr}")
+    return arr
+
+
+def _snap_right_angles(alpha: np.ndarray) -> np.ndarray:
+    """The table prints α to 9 digits (1.570796327); dqrobotics' source uses π/2 exactly.
+
+    Angles within 1e-8 rad of a multiple of π/2 are snapped to it so the kinematics equal
+    ``KukaLw4Robot.kinematics()`` to machine precision.
+    """
+    k = np.round(alpha / (np.pi / 2))
+    snapped = k * (np.pi / 2)
+    return np.where(np.abs(alpha - snapped) < 1e-8, snapped, alpha)
+
+
+def _tensor(six: list[float]) -> np.ndarray:
+    ixx, iyy, izz, ixy, ixz, iyz = six
+    return np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]], dtype=float)
+
+
+def load_lwr4_params(*, dynamics: str = "physical_equivalent") -> RobotParams:
+    """Load the KUKA LWR4+ table shipped with the package.
+
+    Args:
+        dynamics: ``"physical_equivalent"`` (default, physically valid, same M and g as
+            published) or ``"as_published"`` (Gaz et al.; not accepted by MuJoCo).
+    """
+    text = resources.files("dqadmittance.robots").joinpath("lwr4/params.yaml").read_text()
+    table = yaml.safe_load(text)
+    kin, dyn, lim, fr = table["kinematics"], table["dynamics"], table["limits"], table["friction"]
+    if dynamics not in ("physical_equivalent", "as_published"):
+        raise InvalidInputError(f"dynamics must be 'physical_equivalent' or 'as_published', got {dynamics!r}")
+    links = dyn[dynamics]
+    arr = lambda v: np.asarray(v, dtype=float)  # noqa: E731
+    params = RobotParams(
+        name="lwr4",
+        d=arr(kin["d"]),
+        a=arr(kin["a"]),
+        alpha=_snap_right_angles(arr(kin["alpha"])),
+        theta=arr(kin["theta_offset"]),
+        flange_offset=float(kin["flange_offset_z7"]),
+        mass=arr(links["mass"]),
+        com=arr(links["com"]),
+        inertia=np.stack([_tensor(v) for v in links["inertia"]]),
+        q_min=arr(lim["q_min"]),
+        q_max=arr(lim["q_max"]),
+        qd_max=arr(lim["qd_max"]),
+        tau_max=arr(lim["tau_max"]),
+        coulomb=arr(fr["FS_coulomb_Nm"]),
+        viscous=arr(fr["FV_viscous_Nms_rad"]),
+        rotor_inertia=arr(fr["rotor_inertia_IA_kgm2"]),
+        sources={
+            "kinematics": kin["source"],
+            "flange": kin["flange_source"],
+            "dynamics": dyn["source"] + (f"; {links['source']}" if "source" in links else ""),
+            "limits": lim["source"],
+            "friction": fr["source"],
+        },
+    )
+    assert params.n == _N_LWR4
+    return params
