@@ -40,11 +40,16 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _register_more(sub) -> None:
     """Commands of the later layers (simulate, wrench, campaign, reproduce, report)."""
-    try:
-        from .experiments import commands
-    except ImportError:
-        return
-    commands.register(sub)
+    import importlib
+
+    for module in ("dqadmittance.sim.commands", "dqadmittance.experiments.commands"):
+        try:
+            mod = importlib.import_module(module)
+        except ModuleNotFoundError as err:
+            if err.name != module:  # a real missing dependency inside the module: say so
+                raise
+            continue
+        mod.register(sub)
 
 
 def main(argv: list[str] | None = None) -> int:

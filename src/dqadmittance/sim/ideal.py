@@ -1,0 +1,92 @@
+"""The ideal plant: the exact model ``M q̈ + C q̇ + g = τ`` (armature included), no friction,
+no noise, integrated by classic RK4 on Pinocchio's ABA with a fine fixed step, torque held over
+each control period.  Used to test the controllers; the MuJoCo testbed is the realistic one.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from ..errors import InvalidInputError
+from ..model import RobotModel
+from .plant import Measurement, Plant
+
+
+class IdealPlant(Plant):
+    """Exact-model plant.
+
+    Args:
+        robot: the robot model (its armature is part of the plant).
+        Ts: control period [s] (default 5 ms).
+        substeps: RK4 steps per period (default 5: 1 ms).
+        wrench: optional callable ``t -> [f; m]`` (effector frame) applied to the effector, for
+            tests of the outer loop; default none.
+    """
+
+    def __init__(self, robot: RobotModel, Ts: float = 0.005, substeps: int = 5, wrench=None):
+        if not (Ts > 0 and np.isfinite(Ts)):
+            raise InvalidInputError(f"Ts must be a positive finite time in s, got {Ts}")
+        if int(substeps) < 1:
+            raise InvalidInputError(f"substeps must be >= 1, got {substeps}")
+        self.robot = robot
+        self.n = robot.n
+        self.Ts = float(Ts)
+        self.substeps = int(substeps)
+        self._wrench = wrench
+        self._model = robot.pin_model
+        self._data = self._model.createData()
+        self._q = np.zeros(self.n)
+        self._dq = np.zeros(self.n)
+        self._t = 0.0
+        self._steps = 0
+
+    def reset(self, q0, dq0=None) -> None:
+        q0 = np.asarray(q0, dtype=float)
+        if q0.shape != (self.n,) or not np.all(np.isfinite(q0)):
+            raise InvalidInputError(f"q0 must be finite with shape ({self.n},), got {q0}")
+        self._q = q0.copy()
+        self._dq = np.zeros(self.n) if dq0 is None else np.asarray(dq0, dtype=float).copy()
+        self._t = 0.0
+        self._steps = 0
+
+    @property
+    def time(self) -> float:
+        return self._t
+
+    def measure(self) -> Measurement:
+        w = np.zeros(6) if self._wrench is None else np.asarray(self._wrench(self._t), dtype=float)
+        return Measurement(self._t, self._q.copy(), w)
+
+    def _external_torque(self, q) -> np.ndarray:
+        if self._wrench is None:
+            return np.zeros(self.n)
+        w_eff = np.asarray(self._wrench(self._t), dtype=float)
+        # J^T of the effector frame in its local frame (Pinocchio LOCAL: [v; ω] in the effector frame)
+        J = pin.computeFrameJacobian(self._model, self._data, q, self.robot.effector_frame_id, pin.LOCAL)
+        return J.T @ w_eff
+
+    def _acc(self, q, dq, tau):
+        return pin.aba(self._model, self._data, q, dq, tau + self._external_torque(q))
+
+    def apply(self, tau) -> np.ndarray:
+        tau = np.asarray(tau, dtype=float)
+        h = self.Ts / self.substeps
+        q, dq = self._q, self._dq
+        for _ in range(self.substeps):
+            a1 = self._acc(q, dq, tau)
+            q2, v2 = q + 0.5 * h * dq, dq + 0.5 * h * a1
+            a2 = self._acc(q2, v2, tau)
+            q3, v3 = q + 0.5 * h * v2, dq + 0.5 * h * a2
+            a3 = self._acc(q3, v3, tau)
+            q4, v4 = q + h * v3, dq + h * a3
+            a4 = self._acc(q4, v4, tau)
+            q = q + h / 6.0 * (dq + 2 * v2 + 2 * v3 + v4)
+            dq = dq + h / 6.0 * (a1 + 2 * a2 + 2 * a3 + a4)
+        self._q, self._dq = q, dq
+        self._steps += 1
+        self._t = self._steps * self.Ts
+        return tau.copy()
+
+    def true_state(self):
+        return self._q.copy(), self._dq.copy()
