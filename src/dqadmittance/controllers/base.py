@@ -1,0 +1,175 @@
+"""One interface for the inner motion loops (Section 4), and what they share.
+
+Every inner loop takes the measured q, the estimated q̇, the compliant reference of the outer
+loop and the model terms of this step, and returns a :class:`Command` (torque + diagnostics).
+Shared here: gain validation, the task-space gain mapping (eqs. 27/28, read consistently:
+``K = J K_q J⁺`` for the pseudoinverse-based laws, ``K = J⁺ᵀ K_q J⁺`` for the transpose-based
+one), the pose error and the saturated integral of ``vec8 x̃`` (Section 5).
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..admittance import CompliantReference
+from ..errors import InvalidInputError, NonFiniteError
+from ..model import ModelTerms
+
+PAPER_KP_Q = 25.0
+PAPER_KD_Q = 10.0
+PAPER_KI_Q = 10.0
+PAPER_INTEGRAL_LIMIT = (1.0, 1.0, 1.0, 1.0, 0.06, 0.06, 0.06, 0.06)
+PINV_RCOND = 1e-10  # the 8×7 pose Jacobian has rank 6: its 7th singular value is ~1e-17
+
+
+@dataclass(frozen=True)
+class Command:
+    """Output of one inner-loop step.
+
+    Attributes:
+        tau: joint torque command u [N m], shape (n,).
+        diagnostics: named values for the log (``cond_M`` always; TAC adds more).
+    """
+
+    tau: np.ndarray
+    diagnostics: dict = field(default_factory=dict)
+
+
+def diagonal_gain(value, n: int, name: str, allow_zero: bool = False) -> np.ndarray:
+    """A joint-space gain as an (n, n) diagonal matrix: scalar, (n,) or diagonal (n, n)."""
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 0:
+        arr = np.full(n, float(arr))
+    elif arr.shape == (n, n):
+        if np.any(arr - np.diag(np.diag(arr))):
+            raise InvalidInputError(f"{name} must be diagonal (joint-space gains are uncoupled, eq. 29)")
+        arr = np.diag(arr).copy()
+    if arr.shape != (n,):
+        raise InvalidInputError(f"{name} must be a scalar, shape ({n},) or diagonal ({n}, {n}), got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise InvalidInputError(f"{name} must be finite, got {arr}")
+    if np.any(arr < 0) or (not allow_zero and np.any(arr == 0)):
+        raise InvalidInputError(f"{name} must be {'>= 0' if allow_zero else '> 0'}, got {arr}")
+    return np.diag(arr)
+
+
+def pinv(J: np.ndarray) -> np.ndarray:
+    """Moore–Penrose pseudoinverse by SVD, singular values below ``PINV_RCOND·σ₁`` dropped."""
+    return np.linalg.pinv(J, rcond=PINV_RCOND)
+
+
+def _check_finite(value: np.ndarray, what: str, step: int | None) -> None:
+    if not np.isfinite(value).all():
+        raise NonFiniteError(what, value, step)
+
+
+class InnerController(ABC):
+    """Base of the inner motion loops.
+
+    Args:
+        n: number of joints.
+        Ts: control period [s] (for the integral).
+        K_Pq, K_Dq, K_Iq: joint-space gains (eq. 29), scalar / (n,) / diagonal; paper 25, 10, 10.
+        integral_limit: symmetric saturation of each of the 8 coefficients of ``∫ vec8 x̃ dt``;
+            paper [1, 1, 1, 1, 0.06, 0.06, 0.06, 0.06].
+        null_space_damping: optional joint damping [N m s/rad] projected on the null space of J
+            (``−k (I − J⁺J) q̇``); 0 (default) is the paper (no null-space term).
+    """
+
+    name = "base"
+    #: which mapping of eqs. 27/28: "pinv" → K = J K_q J⁺, "transpose" → K = J⁺ᵀ K_q J⁺
+    gain_mapping = "pinv"
+
+    def __init__(
+        self,
+        n: int = 7,
+        Ts: float = 0.005,
+        K_Pq=PAPER_KP_Q,
+        K_Dq=PAPER_KD_Q,
+        K_Iq=PAPER_KI_Q,
+        integral_limit=PAPER_INTEGRAL_LIMIT,
+        null_space_damping: float = 0.0,
+    ):
+        if int(n) != n or n < 1:
+            raise InvalidInputError(f"n must be a positive integer, got {n}")
+        if not (np.isfinite(Ts) and Ts > 0):
+            raise InvalidInputError(f"Ts must be a positive finite time in s, got {Ts}")
+        self.n = int(n)
+        self.Ts = float(Ts)
+        self.K_Pq = diagonal_gain(K_Pq, self.n, "K_Pq")
+        self.K_Dq = diagonal_gain(K_Dq, self.n, "K_Dq")
+        self.K_Iq = diagonal_gain(K_Iq, self.n, "K_Iq", allow_zero=True)
+        lim = np.asarray(integral_limit, dtype=float)
+        if lim.shape != (8,) or not np.all(np.isfinite(lim)) or np.any(lim <= 0):
+            raise InvalidInputError(f"integral_limit must be 8 positive finite values, got {integral_limit}")
+        self.integral_limit = lim
+        if not (np.isfinite(null_space_damping) and null_space_damping >= 0):
+            raise InvalidInputError(f"null_space_damping must be >= 0, got {null_space_damping}")
+        self.null_space_damping = float(null_space_damping)
+        self.integral = np.zeros(8)
+        # task-space gains are mapped once from the stacked joint gains (one matrix product)
+        self._kq_stack = np.vstack([self.K_Pq, self.K_Dq, self.K_Iq])
+
+    def reset(self) -> None:
+        """Clear the integral (and any adaptive state)."""
+        self.integral = np.zeros(8)
+
+    def task_gains(self, J: np.ndarray, J_pinv: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(K_P, K_D, K_I), each 8×8, from the joint-space gains (eq. 27 or 28)."""
+        n = self.n
+        if self.gain_mapping == "pinv":
+            left, right = J, J_pinv
+        else:
+            left, right = J_pinv.T, J_pinv
+        stacked = self._kq_stack @ right  # (3n, 8)
+        return left @ stacked[:n], left @ stacked[n : 2 * n], left @ stacked[2 * n :]
+
+    def task_acceleration(self, ref: CompliantReference, terms: ModelTerms, dq: np.ndarray, J_pinv: np.ndarray):
+        """``a_x`` of eq. 22, with the error ``x̃`` and its rate; updates the saturated integral."""
+        x_err = terms.x_vec - ref.x_c_vec
+        x_err_dot = terms.J @ dq - ref.x_c_dot
+        self.integral = np.clip(self.integral + self.Ts * x_err, -self.integral_limit, self.integral_limit)
+        K_P, K_D, K_I = self.task_gains(terms.J, J_pinv)
+        a_x = ref.x_c_ddot - K_D @ x_err_dot - K_P @ x_err - K_I @ self.integral
+        return a_x, x_err, x_err_dot
+
+    def step(self, q, dq, ref: CompliantReference, terms: ModelTerms, step: int | None = None) -> Command:
+        """Compute the torque for this control step.
+
+        Args:
+            q: measured joint angles [rad], shape (n,).
+            dq: estimated joint velocities [rad/s], shape (n,).
+            ref: the compliant reference from the outer loop.
+            terms: the controller model's terms at (q, dq).
+            step: control step index (carried by errors).
+
+        Raises:
+            NonFiniteError: a non-finite input, or a non-finite computed torque.
+        """
+        q = np.asarray(q, dtype=float)
+        dq = np.asarray(dq, dtype=float)
+        if q.shape != (self.n,) or dq.shape != (self.n,):
+            raise InvalidInputError(f"q and dq must have shape ({self.n},), got {q.shape} and {dq.shape}")
+        _check_finite(q, "q", step)
+        _check_finite(dq, "dq", step)
+        for what, arr in (("x_c", ref.x_c_vec), ("x_c_dot", ref.x_c_dot), ("x_c_ddot", ref.x_c_ddot), ("wrench", ref.wrench_c)):
+            _check_finite(arr, what, step)
+        J_pinv = pinv(terms.J)
+        tau, diag = self._torque(q, dq, ref, terms, J_pinv)
+        if self.null_space_damping:
+            tau = tau - self.null_space_damping * (dq - J_pinv @ (terms.J @ dq))
+        _check_finite(tau, "torque", step)
+        return Command(tau, diag)
+
+    @abstractmethod
+    def _torque(self, q, dq, ref, terms, J_pinv) -> tuple[np.ndarray, dict]:
+        """The control law; returns (τ, diagnostics)."""
+
+
+def condition_number(M: np.ndarray) -> float:
+    """cond(M) = σ₁/σₙ of a symmetric positive definite matrix."""
+    s = np.linalg.eigvalsh(M)
+    return float(s[-1] / s[0])

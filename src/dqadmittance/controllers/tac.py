@@ -1,0 +1,148 @@
+"""TAC: task-space adaptive controller with online JSIM conditioning (eqs. 22, 24–26, 28).
+
+Control law (24): ``u = Jᵀ a_x + M q̈_r + C q̇_r + g + Y â`` with
+``q̇_r = J⁺ vec8 ẋ_r``, ``q̈_r = J⁺ (vec8 ẍ_r − J̇ q̇)``, ``ẋ_r = ẋ_c − α x̃``,
+``ẍ_r = ẍ_c − α ẋ̃`` and task gains ``K = J⁺ᵀ K_q J⁺`` (eq. 28).
+
+Conditioning (Section 4.3.1): ``M = U S Uᵀ`` (symmetric eigendecomposition, sorted
+descending), ``D̄ = U diag(â) Uᵀ``, regressor ``Y = [u₁u₁ᵀq̈_r … uₙuₙᵀq̈_r]`` so ``Y â = D̄ q̈_r``.
+Bounds from the current M: ``Δσ = (σₙ + σ₁)/10``, ``β_min = σₙ + Δσ``, ``β_max = σ₁ − Δσ``,
+``δ = (β_max − β_min)/n``, ``η_max,i = β_max − (i−1)δ``, ``η_min,i = β_max − iδ``.
+Adaptation (26): ``â̇ = P ν + (I − P) L Λ ρ``, ``ν = −L Yᵀ s``, ``s = q̇ − q̇_r``,
+``ρᵢ = sgn(η_min,i − âᵢ)``.  Projection flag ``pᵢ`` (``projection=``):
+
+- ``"eq26"``: exactly the text, ``pᵢ = 0`` iff (âᵢ < η_min,i ∧ νᵢ ≤ 0) ∨ (âᵢ > η_max,i ∧ νᵢ ≥ 0).
+  An estimate outside Ω whose nominal update points inwards, however slowly, is left to the
+  nominal law; measured on the LWR4+ with armature, â₇ then stays below Ω for good and
+  cond(M + D̄) ends *above* cond(M) (see the tests).
+- ``"fig3"`` (default): the reading of Fig. 3's caption, "outside the region and the update ν
+  makes it remain outside": ``pᵢ = 0`` iff âᵢ is outside its sub-interval and the nominal step
+  ``âᵢ + Ts νᵢ`` is still outside on the same side.  It coincides with ``"eq26"`` whenever ν
+  points outwards.
+
+``â`` is integrated by forward Euler over Ts.
+
+When ``cond(M) ≤ 1.5`` the bounds collapse (β_min ≥ β_max): then no D̄ inside Ω exists.
+Defined behaviour (``collapse="freeze"``): the adaptation is frozen (â̇ = 0) and the
+conditioning term is not applied (Y â → 0) for that step, since M is already well
+conditioned; the diagnostics report ``bounds_valid = False``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import InvalidInputError
+from .base import InnerController, diagonal_gain
+
+PAPER_ALPHA = 0.5
+PAPER_L = 0.1
+PAPER_A_HAT0 = (0.1, 0.05, 0.04, 0.03, 0.02, 0.02, 0.02)
+#: Λ is not given in the paper. 10 drives an estimate outside Ω back to its border at
+#: L·Λ = 1 (kg m²)/s — the sub-intervals are ~0.1–0.5 kg m² wide on the LWR4+ — so â(0)
+#: reaches Ω within the first seconds without dominating the nominal law inside Ω.
+DEFAULT_LAMBDA = 10.0
+
+
+class TAC(InnerController):
+    """Task-space adaptive JSIM-conditioning controller.
+
+    Args:
+        projection: ``"fig3"`` (default) or ``"eq26"``, see the module docstring.
+        alpha: α of ẋ_r, ẍ_r [1/s]; paper 0.5.
+        L: adaptation gain, positive diagonal (scalar, (n,) or diagonal (n, n)); paper 0.1 I₇.
+        Lambda: Λ, positive diagonal, accelerates the projection onto Ω; not in the paper,
+            default 10 I₇ (see ``DEFAULT_LAMBDA``).
+        a_hat0: â(0), shape (n,); paper [0.1 0.05 0.04 0.03 0.02 0.02 0.02].
+        **kwargs: the shared gains (see :class:`InnerController`).
+    """
+
+    name = "tac"
+    gain_mapping = "transpose"
+
+    PROJECTIONS = ("fig3", "eq26")
+
+    def __init__(
+        self,
+        *,
+        alpha: float = PAPER_ALPHA,
+        L=PAPER_L,
+        Lambda=DEFAULT_LAMBDA,
+        a_hat0=PAPER_A_HAT0,
+        projection: str = "fig3",
+        **kwargs,
+    ):
+        super().__init__(**kwargs)
+        if projection not in self.PROJECTIONS:
+            raise InvalidInputError(f"projection must be one of {self.PROJECTIONS}, got {projection!r}")
+        self.projection = projection
+        if not (np.isfinite(alpha) and alpha > 0):
+            raise InvalidInputError(f"alpha must be a positive finite value in 1/s, got {alpha}")
+        self.alpha = float(alpha)
+        self.L = np.diag(diagonal_gain(L, self.n, "L"))
+        self.Lambda = np.diag(diagonal_gain(Lambda, self.n, "Lambda"))
+        a0 = np.asarray(a_hat0, dtype=float)
+        if a0.shape != (self.n,) or not np.all(np.isfinite(a0)) or np.any(a0 < 0):
+            raise InvalidInputError(f"a_hat0 must be {self.n} finite non-negative values, got {a_hat0}")
+        self.a_hat0 = a0.copy()
+        self.a_hat = a0.copy()
+        self._i = np.arange(self.n, dtype=float)
+
+    def reset(self) -> None:
+        super().reset()
+        self.a_hat = self.a_hat0.copy()
+
+    def bounds(self, sigma_desc: np.ndarray):
+        """(β_min, β_max, η_min, η_max) from the eigenvalues of M sorted descending."""
+        s1, sn = sigma_desc[0], sigma_desc[-1]
+        d_sigma = (sn + s1) / 10.0
+        beta_min, beta_max = sn + d_sigma, s1 - d_sigma
+        delta = (beta_max - beta_min) / self.n
+        eta_max = beta_max - self._i * delta
+        eta_min = beta_max - (self._i + 1.0) * delta
+        return beta_min, beta_max, eta_min, eta_max
+
+    def adaptation_rate(self, a_hat, nu, eta_min, eta_max):
+        """â̇ of eq. 26 and the projection flags (True where pᵢ = 0)."""
+        if self.projection == "eq26":
+            projected = ((a_hat < eta_min) & (nu <= 0)) | ((a_hat > eta_max) & (nu >= 0))
+        else:
+            nominal = a_hat + self.Ts * nu
+            projected = ((a_hat < eta_min) & (nominal < eta_min)) | ((a_hat > eta_max) & (nominal > eta_max))
+        rho = np.sign(eta_min - a_hat)
+        rate = np.where(projected, self.L * self.Lambda * rho, nu)
+        return rate, projected
+
+    def _torque(self, q, dq, ref, terms, J_pinv):
+        a_x, x_err, x_err_dot = self.task_acceleration(ref, terms, dq, J_pinv)
+        J, M = terms.J, terms.M
+        dq_r = J_pinv @ (ref.x_c_dot - self.alpha * x_err)
+        ddq_r = J_pinv @ (ref.x_c_ddot - self.alpha * x_err_dot - terms.J_dot @ dq)
+        sigma, U = np.linalg.eigh(M)
+        sigma, U = sigma[::-1], U[:, ::-1]  # descending
+        beta_min, beta_max, eta_min, eta_max = self.bounds(sigma)
+        bounds_valid = bool(beta_min < beta_max)
+        a_hat = self.a_hat
+        proj = U.T @ ddq_r  # Y = U diag(Uᵀ q̈_r): Y â = D̄ q̈_r
+        if bounds_valid:
+            conditioning = U @ (a_hat * proj)
+            s = dq - dq_r
+            nu = -self.L * (proj * (U.T @ s))  # −L Yᵀ s
+            rate, projected = self.adaptation_rate(a_hat, nu, eta_min, eta_max)
+            self.a_hat = a_hat + self.Ts * rate
+            cond_md = float(np.max(sigma + a_hat) / np.min(sigma + a_hat))
+        else:
+            conditioning = np.zeros(self.n)
+            projected = np.zeros(self.n, dtype=bool)
+            cond_md = float(sigma[0] / sigma[-1])
+        tau = J.T @ a_x + M @ ddq_r + terms.C @ dq_r + terms.g + conditioning
+        diag = {
+            "cond_M": float(sigma[0] / sigma[-1]),
+            "cond_MD": cond_md,
+            "a_hat": a_hat.copy(),
+            "beta_min": float(beta_min),
+            "beta_max": float(beta_max),
+            "projected": projected,
+            "bounds_valid": bounds_valid,
+        }
+        return tau, diag
