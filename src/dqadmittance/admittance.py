@@ -101,12 +101,17 @@ class Admittance:
         self.y = np.zeros(6)
         self.y_dot = np.zeros(6)
         self._x_c = DQ([1.0, 0, 0, 0, 0, 0, 0, 0])
+        self._sign = 1.0
 
     def reset(self, x_d: DQ, x_c0: DQ) -> None:
         """Start from ``x_c(0) = x_c0`` at rest (``ẏ = 0``): ``y = vec6 log(x_c0* x_d)``."""
         x_dc = conj(x_c0) * x_d
+        self._sign = 1.0
         if self.shortest_path and vec4(P(x_dc))[0] < 0:
+            # −x_dc is the same displacement the short way round; x_c = −x_d x_dc* keeps
+            # x_c(0) = x_c0 (same DQ sign as the robot's pose) and ends at −x_d (= pose x_d)
             x_dc = -1.0 * x_dc
+            self._sign = -1.0
         self.y = vec6(log(x_dc)).copy()
         self.y_dot = np.zeros(6)
         self._x_c = x_c0
@@ -137,15 +142,15 @@ class Admittance:
         x_dc_ddot = dqh.q8_dot_log(y, y_dot) @ y_dot + q8 @ y_ddot
         # x_c = x_d x_dc*, and the product rule (Section 3.1)
         xdc_conj = vec8(conj(x_dc))
-        hp_xd = hamiplus8(x_d)
+        hp_xd = self._sign * hamiplus8(x_d)
         x_c_vec = hp_xd @ xdc_conj
         x_d_dot = np.asarray(x_d_dot, dtype=float)
         x_d_ddot = np.asarray(x_d_ddot, dtype=float)
         hm_xdc = haminus8(DQ(xdc_conj))
         dconj = _CONJ8 * x_dc_dot
         ddconj = _CONJ8 * x_dc_ddot
-        x_c_dot = hm_xdc @ x_d_dot + hp_xd @ dconj
-        x_c_ddot = hm_xdc @ x_d_ddot + 2.0 * (hamiplus8(DQ(x_d_dot)) @ dconj) + hp_xd @ ddconj
+        x_c_dot = self._sign * (hm_xdc @ x_d_dot) + hp_xd @ dconj
+        x_c_ddot = self._sign * (hm_xdc @ x_d_ddot) + 2.0 * self._sign * (hamiplus8(DQ(x_d_dot)) @ dconj) + hp_xd @ ddconj
         x_c = DQ(x_c_vec)
         ref = CompliantReference(x_c, x_c_vec, x_c_dot, x_c_ddot, y.copy(), y_dot.copy(), wrench_c)
         # advance the state exactly over Ts with Γ held
