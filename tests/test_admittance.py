@@ -149,3 +149,31 @@ def test_non_finite_wrench_raises():
     adm.reset(X_D, X_D)
     with pytest.raises(NonFiniteError, match="wrench"):
         adm.step(X_D, ZERO8, ZERO8, np.array([0, 0, np.nan, 0, 0, 0.0]), P(X_D))
+
+
+@pytest.mark.parametrize("scale", [1.0, 1e-3, 1e-8, 0.0])
+def test_fused_hot_path_equals_the_dq_helpers(scale):
+    """The admittance step's fused exp/Q8/Q̇8/G_log equals the reference helpers of dqadmittance.dq
+    (themselves checked against dqrobotics and finite differences)."""
+    from dqadmittance.admittance import _exp_and_derivatives, _gamma_log
+
+    rng = np.random.default_rng(int(scale * 1e3))
+    for _ in range(20):
+        y, yd, ydd = rng.normal(size=6), rng.normal(size=6), rng.normal(size=6)
+        y[:3] *= scale
+        out = _exp_and_derivatives(y, yd, ydd)
+        assert np.abs(out[:, 0] - vec8(exp(dqh.vec6_inv(y)))).max() < 1e-14
+        assert np.abs(out[:, 1] - dqh.q8_log(y) @ yd).max() < 1e-13
+        assert np.abs(out[:, 2] - (dqh.q8_dot_log(y, yd) @ yd + dqh.q8_log(y) @ ydd)).max() < 1e-12
+        wrench = rng.normal(size=6)
+        assert np.abs(_gamma_log(y, wrench) - dqh.g_log_from_log(y).T @ wrench).max() < 1e-13
+
+
+def test_hot_path_wrench_rotation_equals_reference():
+    from dqadmittance.admittance import _rotate_wrench
+
+    rng = np.random.default_rng(2)
+    for _ in range(20):
+        r = P(exp(dqh.vec6_inv(np.concatenate((rng.normal(size=3), np.zeros(3))))))
+        w = rng.normal(size=6)
+        assert np.abs(_rotate_wrench(vec4(r), w) - dqh.rotate_wrench(r, w)).max() < 1e-14

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import math
+
 import numpy as np
 import scipy.linalg
 from dqrobotics import DQ, P, conj, exp, haminus8, hamiplus8, log, vec4, vec6, vec8
@@ -131,30 +133,27 @@ class Admittance:
             raise NonFiniteError("wrench", w)
         y, y_dot = self.y, self.y_dot
         # wrench in the compliant frame: r_eff^c = r_c* r_eff (eq. after 18)
-        r_c = P(self._x_c)
-        wrench_c = dqh.rotate_wrench(conj(r_c) * r_eff, w)
-        gamma = dqh.g_log_from_log(y).T @ wrench_c
-        y_ddot = self._m_inv @ (-self.B_d @ y_dot - self.K_d @ y - gamma)
-        # x_dc and derivatives (eq. 11 and its derivative)
-        x_dc = exp(dqh.vec6_inv(y))
-        q8 = dqh.q8_log(y)
-        x_dc_dot = q8 @ y_dot
-        x_dc_ddot = dqh.q8_dot_log(y, y_dot) @ y_dot + q8 @ y_ddot
-        # x_c = x_d x_dc*, and the product rule (Section 3.1)
-        xdc_conj = vec8(conj(x_dc))
-        hp_xd = self._sign * hamiplus8(x_d)
-        x_c_vec = hp_xd @ xdc_conj
+        wrench_c = _rotate_wrench(vec4(conj(P(self._x_c)) * r_eff), w)
+        gamma = _gamma_log(y, wrench_c)
+        state = np.concatenate((y, y_dot))
+        y_ddot = self._a[6:] @ state - self._m_inv @ gamma
+        # x_dc, ẋ_dc = Q8 ẏ, ẍ_dc = Q̇8 ẏ + Q8 ÿ (eq. 11 and its derivative), fused
+        xdc = _exp_and_derivatives(y, y_dot, y_ddot)  # (8, 3): x_dc, ẋ_dc, ẍ_dc
+        xdc_conj = _CONJ8[:, None] * xdc
+        # x_c = x_d x_dc*, and the product rule (Section 3.1); σ = ±1 (see shortest_path)
+        sign = self._sign
+        prods = (sign * hamiplus8(x_d)) @ xdc_conj  # x_d x_dc*, x_d ẋ_dc*, x_d ẍ_dc*
+        x_c_vec, x_c_dot, x_c_ddot = prods[:, 0], prods[:, 1], prods[:, 2]
         x_d_dot = np.asarray(x_d_dot, dtype=float)
         x_d_ddot = np.asarray(x_d_ddot, dtype=float)
-        hm_xdc = haminus8(DQ(xdc_conj))
-        dconj = _CONJ8 * x_dc_dot
-        ddconj = _CONJ8 * x_dc_ddot
-        x_c_dot = self._sign * (hm_xdc @ x_d_dot) + hp_xd @ dconj
-        x_c_ddot = self._sign * (hm_xdc @ x_d_ddot) + 2.0 * self._sign * (hamiplus8(DQ(x_d_dot)) @ dconj) + hp_xd @ ddconj
+        if x_d_dot.any() or x_d_ddot.any():
+            hm = sign * haminus8(DQ(xdc_conj[:, 0]))
+            x_c_dot = x_c_dot + hm @ x_d_dot
+            x_c_ddot = x_c_ddot + hm @ x_d_ddot + 2.0 * sign * (hamiplus8(DQ(x_d_dot)) @ xdc_conj[:, 1])
         x_c = DQ(x_c_vec)
         ref = CompliantReference(x_c, x_c_vec, x_c_dot, x_c_ddot, y.copy(), y_dot.copy(), wrench_c)
         # advance the state exactly over Ts with Γ held
-        state = self._ad @ np.concatenate((y, y_dot)) + self._bd @ gamma
+        state = self._ad @ state + self._bd @ gamma
         self.y, self.y_dot = state[:6], state[6:]
         self._x_c = x_c
         return ref
@@ -163,3 +162,90 @@ class Admittance:
     def continuous_poles(self) -> np.ndarray:
         """Eigenvalues of the continuous linear dynamics (roots of ``det(M_d s² + B_d s + K_d)``)."""
         return np.linalg.eigvals(self._a)
+
+
+def _hp4(a, b, c, d) -> np.ndarray:
+    """H⁺₄ of the quaternion (a, b, c, d): ``H⁺₄(u) v = u v``."""
+    return np.array([[a, -b, -c, -d], [b, a, -d, c], [c, d, a, -b], [d, -c, b, a]])
+
+
+def _exp_and_derivatives(y: np.ndarray, y_dot: np.ndarray, y_ddot: np.ndarray) -> np.ndarray:
+    """``vec8`` of x = exp(y), ẋ = Q8 ẏ and ẍ = Q̇8 ẏ + Q8 ÿ as the columns of an (8, 3) array.
+
+    The same quantities as :func:`dqadmittance.dq.q8_log` / :func:`~dqadmittance.dq.q8_dot_log`
+    (tested equal), written with the quaternion identities ``x = r + ε ½ p r``,
+    ``ẋ = ṙ + ε ½ (ṗ r + p ṙ)``, ``ẍ = r̈ + ε ½ (p̈ r + 2 ṗ ṙ + p r̈)``, ``ṙ = Q4 θ̇``,
+    ``r̈ = Q̇4 θ̇ + Q4 θ̈``, ``p = 2t``; one small matrix product per term (hot path).
+    """
+    a, b, c = float(y[0]), float(y[1]), float(y[2])
+    ad, bd, cd = float(y_dot[0]), float(y_dot[1]), float(y_dot[2])
+    add, bdd, cdd = float(y_ddot[0]), float(y_ddot[1]), float(y_ddot[2])
+    s = math.sqrt(a * a + b * b + c * c)
+    big_theta, f, fp = dqh._theta_functions(s)
+    th_thd = a * ad + b * bd + c * cd
+    thd_thd = ad * ad + bd * bd + cd * cd
+    th_thdd = a * add + b * bdd + c * cdd
+    big_theta_dot = f * th_thd
+    f_dot = fp * th_thd
+    # ṙ = Q4 θ̇ ; Q̇4 θ̇ ; Q4 θ̈
+    k1 = f * th_thd
+    r_dot = (-big_theta * th_thd, k1 * a + big_theta * ad, k1 * b + big_theta * bd, k1 * c + big_theta * cd)
+    k2 = f_dot * th_thd + f * thd_thd
+    k3 = f * th_thd + big_theta_dot
+    k4 = f * th_thdd
+    r_ddot = (
+        -big_theta_dot * th_thd - big_theta * thd_thd - big_theta * th_thdd,
+        k2 * a + k3 * ad + k4 * a + big_theta * add,
+        k2 * b + k3 * bd + k4 * b + big_theta * bdd,
+        k2 * c + k3 * cd + k4 * c + big_theta * cdd,
+    )
+    rot = np.array([[math.cos(s), big_theta * a, big_theta * b, big_theta * c], r_dot, r_ddot]).T  # (4, 3)
+    hp_p = _hp4(0.0, 2.0 * y[3], 2.0 * y[4], 2.0 * y[5])
+    hp_pd = _hp4(0.0, 2.0 * y_dot[3], 2.0 * y_dot[4], 2.0 * y_dot[5])
+    hp_pdd = _hp4(0.0, 2.0 * y_ddot[3], 2.0 * y_ddot[4], 2.0 * y_ddot[5])
+    p_rots = hp_p @ rot  # p r, p ṙ, p r̈
+    pd_rots = hp_pd @ rot[:, :2]  # ṗ r, ṗ ṙ
+    dual = 0.5 * p_rots
+    dual[:, 1] += 0.5 * pd_rots[:, 0]
+    dual[:, 2] += 0.5 * (hp_pdd @ rot[:, 0]) + pd_rots[:, 1]
+    return np.vstack((rot, dual))
+
+
+def _rotate_wrench(q: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """:func:`dqadmittance.dq.rotate_wrench` for the hot path (q = vec4 of a unit quaternion)."""
+    qw, qx, qy, qz = float(q[0]), float(q[1]), float(q[2]), float(q[3])
+    out = np.empty(6)
+    for k in (0, 3):
+        vx, vy, vz = float(w[k]), float(w[k + 1]), float(w[k + 2])
+        # v' = v + 2 q_w (u × v) + 2 u × (u × v), u = (qx, qy, qz)
+        cx, cy, cz = qy * vz - qz * vy, qz * vx - qx * vz, qx * vy - qy * vx
+        out[k] = vx + 2.0 * (qw * cx + qy * cz - qz * cy)
+        out[k + 1] = vy + 2.0 * (qw * cy + qz * cx - qx * cz)
+        out[k + 2] = vz + 2.0 * (qw * cz + qx * cy - qy * cx)
+    return out
+
+
+def _gamma_log(y: np.ndarray, wrench_c: np.ndarray) -> np.ndarray:
+    """``Γ_log = G_logᵀ(exp y) ς`` (eq. 17) without forming G_log: ``Γ = [2 Q4ᵀ vec4(m̄ r); 2 f]``
+    with ``m̄ = (0, m)`` (since ``H⁻₄(r*)ᵀ = H⁻₄(r)`` for a unit r)."""
+    a, b, c = float(y[0]), float(y[1]), float(y[2])
+    s = math.sqrt(a * a + b * b + c * c)
+    big_theta, f, _ = dqh._theta_functions(s)
+    w, x1, x2, x3 = math.cos(s), big_theta * a, big_theta * b, big_theta * c
+    m1, m2, m3 = float(wrench_c[3]), float(wrench_c[4]), float(wrench_c[5])
+    # v = m̄ r (quaternion product (0, m)(w, x))
+    v0 = -m1 * x1 - m2 * x2 - m3 * x3
+    v1 = m1 * w + m2 * x3 - m3 * x2
+    v2 = -m1 * x3 + m2 * w + m3 * x1
+    v3 = m1 * x2 - m2 * x1 + m3 * w
+    proj = f * (a * v1 + b * v2 + c * v3) - big_theta * v0
+    return np.array(
+        [
+            2.0 * (proj * a + big_theta * v1),
+            2.0 * (proj * b + big_theta * v2),
+            2.0 * (proj * c + big_theta * v3),
+            2.0 * wrench_c[0],
+            2.0 * wrench_c[1],
+            2.0 * wrench_c[2],
+        ]
+    )

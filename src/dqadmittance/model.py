@@ -6,6 +6,7 @@ Pinocchio; both are built from the same parameter table (:mod:`dqadmittance.robo
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -78,6 +79,7 @@ class RobotModel:
         self.pin_model = build_pinocchio_model(params, self.armature)
         self.pin_data = self.pin_model.createData()
         self.effector_frame_id = self.pin_model.getFrameId(EFFECTOR_FRAME)
+        self._lower = np.tril_indices(self.n, -1)
 
     # -- limits ---------------------------------------------------------------------------
     @property
@@ -99,13 +101,18 @@ class RobotModel:
     # -- per-step terms -------------------------------------------------------------------
     def terms(self, q, dq) -> ModelTerms:
         """All model terms at (q [rad], q̇ [rad/s]), both shape (n,). One call per control step."""
-        q = _check_joint_vector(q, self.n, "q")
-        dq = _check_joint_vector(dq, self.n, "dq")
+        q = np.asarray(q, dtype=float)
+        dq = np.asarray(dq, dtype=float)
+        # one cheap test on the hot path; the detailed one only to word the error
+        if q.shape != (self.n,) or dq.shape != (self.n,) or not math.isfinite(float(q @ q + dq @ dq)):
+            _check_joint_vector(q, self.n, "q")
+            _check_joint_vector(dq, self.n, "dq")
+            raise InvalidInputError(f"q and dq too large to be joint angles/velocities: {q}, {dq}")
         kin = self.kinematics
         x = kin.fkm(q)
         model, data = self.pin_model, self.pin_data
-        M = pin.crba(model, data, q)
-        M = np.triu(M) + np.triu(M, 1).T
+        M = pin.crba(model, data, q).copy()
+        M[self._lower] = M.T[self._lower]  # crba fills the upper triangle
         C = pin.computeCoriolisMatrix(model, data, q, dq).copy()
         g = pin.computeGeneralizedGravity(model, data, q).copy()
         return ModelTerms(
@@ -124,8 +131,9 @@ class RobotModel:
 
     def mass_matrix(self, q) -> np.ndarray:
         """Symmetric M(q), shape (n, n)."""
-        M = pin.crba(self.pin_model, self.pin_data, _check_joint_vector(q, self.n, "q"))
-        return np.triu(M) + np.triu(M, 1).T
+        M = pin.crba(self.pin_model, self.pin_data, _check_joint_vector(q, self.n, "q")).copy()
+        M[self._lower] = M.T[self._lower]
+        return M
 
     def gravity(self, q) -> np.ndarray:
         """g(q) [N m], shape (n,)."""

@@ -57,8 +57,14 @@ def diagonal_gain(value, n: int, name: str, allow_zero: bool = False) -> np.ndar
 
 
 def pinv(J: np.ndarray) -> np.ndarray:
-    """Moore–Penrose pseudoinverse by SVD, singular values below ``PINV_RCOND·σ₁`` dropped."""
-    return np.linalg.pinv(J, rcond=PINV_RCOND)
+    """Moore–Penrose pseudoinverse by one SVD, singular values below ``PINV_RCOND·σ₁`` dropped.
+
+    The same as ``np.linalg.pinv(J, rcond=PINV_RCOND)`` (tested) without its generic overhead;
+    for the 8×7 pose Jacobian (rank 6) the 7th singular value (~1e-17) is dropped.
+    """
+    u, s, vt = np.linalg.svd(J, full_matrices=False)
+    k = int(np.count_nonzero(s > PINV_RCOND * s[0]))
+    return (vt[:k].T / s[:k]) @ u[:, :k].T
 
 
 def _check_finite(value: np.ndarray, what: str, step: int | None) -> None:
@@ -110,30 +116,35 @@ class InnerController(ABC):
             raise InvalidInputError(f"null_space_damping must be >= 0, got {null_space_damping}")
         self.null_space_damping = float(null_space_damping)
         self.integral = np.zeros(8)
-        # task-space gains are mapped once from the stacked joint gains (one matrix product)
-        self._kq_stack = np.vstack([self.K_Pq, self.K_Dq, self.K_Iq])
+        self._kq_stack = np.vstack([np.diag(self.K_Pq), np.diag(self.K_Dq), np.diag(self.K_Iq)]).T  # (n, 3)
 
     def reset(self) -> None:
         """Clear the integral (and any adaptive state)."""
         self.integral = np.zeros(8)
 
     def task_gains(self, J: np.ndarray, J_pinv: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(K_P, K_D, K_I), each 8×8, from the joint-space gains (eq. 27 or 28)."""
-        n = self.n
-        if self.gain_mapping == "pinv":
-            left, right = J, J_pinv
-        else:
-            left, right = J_pinv.T, J_pinv
-        stacked = self._kq_stack @ right  # (3n, 8)
-        return left @ stacked[:n], left @ stacked[n : 2 * n], left @ stacked[2 * n :]
+        """(K_P, K_D, K_I), each 8×8, from the joint-space gains (eq. 27 or 28).
+
+        For reference and tests; the control step applies them without forming the matrices
+        (``K v = J (K_q (J⁺ v))`` or ``J⁺ᵀ (K_q (J⁺ v))``).
+        """
+        left = J if self.gain_mapping == "pinv" else J_pinv.T
+        return tuple(left @ Kq @ J_pinv for Kq in (self.K_Pq, self.K_Dq, self.K_Iq))
 
     def task_acceleration(self, ref: CompliantReference, terms: ModelTerms, dq: np.ndarray, J_pinv: np.ndarray):
-        """``a_x`` of eq. 22, with the error ``x̃`` and its rate; updates the saturated integral."""
+        """``a_x`` of eq. 22, with the error ``x̃`` and its rate; updates the saturated integral.
+
+        ``a_x = vec8 ẍ_c − K_D vec8 ẋ̃ − K_P vec8 x̃ − K_I ∫ vec8 x̃ dt`` with the task gains of
+        eq. 27/28 applied as ``left (K_q (J⁺ [x̃ ẋ̃ ∫x̃]))`` (``left = J`` or ``J⁺ᵀ``).
+        """
+        J = terms.J
         x_err = terms.x_vec - ref.x_c_vec
-        x_err_dot = terms.J @ dq - ref.x_c_dot
+        x_err_dot = J @ dq - ref.x_c_dot
         self.integral = np.clip(self.integral + self.Ts * x_err, -self.integral_limit, self.integral_limit)
-        K_P, K_D, K_I = self.task_gains(terms.J, J_pinv)
-        a_x = ref.x_c_ddot - K_D @ x_err_dot - K_P @ x_err - K_I @ self.integral
+        joint = J_pinv @ np.column_stack((x_err, x_err_dot, self.integral))  # (n, 3)
+        combined = (joint * self._kq_stack).sum(axis=1)  # K_Pq e + K_Dq ė + K_Iq ∫e
+        left = J if self.gain_mapping == "pinv" else J_pinv.T
+        a_x = ref.x_c_ddot - left @ combined
         return a_x, x_err, x_err_dot
 
     def step(self, q, dq, ref: CompliantReference, terms: ModelTerms, step: int | None = None) -> Command:
