@@ -1,0 +1,211 @@
+"""Per-trial performance metrics of Section 5.3 (error discrepancy and control signal).
+
+From one trial log (keys ``t``, ``d``, ``tau_cmd`` as in ``docs/INTERFACES.md``):
+
+* error discrepancy ``d(t) = ‖vec8(x − x_c)‖`` (the log's ``d``):
+  total ``sqrt(∫ d² dt)``, time mean ``(1/(t_end − t_0)) ∫ d dt``, maximum ``max d``;
+* control signal ``u = tau_cmd``: effort ``sqrt(∫ ‖u‖² dt)``, time mean of ``‖u‖``,
+  maximum ``max ‖u‖`` (Euclidean norm over the joints, per sample).
+
+Integration rule: the composite trapezoidal rule over the logged sample times
+(:func:`scipy.integrate.trapezoid` with ``x=t``), i.e. piecewise-linear interpolation of the
+integrand between control steps.  The maximum is over the logged samples.  For the uniform
+sampling of a trial (``Ts`` = 5 ms) the time mean equals the arithmetic sample mean up to
+``O(Ts/T)`` from the two half-weighted end points.
+
+A log may be a mapping (``log["d"]``) or an object with attributes (``log.d``); an object
+with an ``arrays`` mapping is also accepted.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, fields
+from typing import Any
+
+import numpy as np
+from scipy.integrate import trapezoid
+
+from ..errors import InvalidInputError
+
+__all__ = [
+    "METRIC_NAMES",
+    "ERROR_METRICS",
+    "CONTROL_METRICS",
+    "METRIC_LABELS",
+    "METRIC_UNITS",
+    "TrialMetrics",
+    "get_array",
+    "has_array",
+    "get_meta",
+    "trial_metrics",
+    "metrics_frame",
+]
+
+ERROR_METRICS: tuple[str, ...] = ("total_d", "mean_d", "max_d")
+CONTROL_METRICS: tuple[str, ...] = ("total_u", "mean_u", "max_u")
+METRIC_NAMES: tuple[str, ...] = ERROR_METRICS + CONTROL_METRICS
+
+#: Paper notation of each metric (Tables 1-4).
+METRIC_LABELS: dict[str, str] = {
+    "total_d": "∫d",
+    "mean_d": "μ(d)",
+    "max_d": "max(d)",
+    "total_u": "∫‖u‖",
+    "mean_u": "μ(‖u‖)",
+    "max_u": "max(‖u‖)",
+}
+
+#: Units.  ``d`` is the norm of a vec8 difference, which mixes the dimensionless rotation
+#: part with the dual part (metres/2): we label it "–".  ``u`` is a joint torque (N·m).
+METRIC_UNITS: dict[str, str] = {
+    "total_d": "√s",
+    "mean_d": "–",
+    "max_d": "–",
+    "total_u": "N·m·√s",
+    "mean_u": "N·m",
+    "max_u": "N·m",
+}
+
+
+def get_array(log: Any, key: str) -> np.ndarray:
+    """Return ``log[key]`` (mapping), ``log.key`` (attribute) or ``log.arrays[key]`` as float array.
+
+    Raises:
+        InvalidInputError: the key is absent.
+    """
+    value = None
+    if isinstance(log, Mapping):
+        value = log.get(key)
+    else:
+        try:
+            value = getattr(log, key, None)
+        except Exception:  # a __getattr__ that raises something other than AttributeError
+            value = None
+        if value is None:
+            arrays = getattr(log, "arrays", None)
+            if isinstance(arrays, Mapping):
+                value = arrays.get(key)
+        if value is None and hasattr(log, "__getitem__") and not isinstance(log, (str, bytes)):
+            try:
+                value = log[key]
+            except (KeyError, IndexError, TypeError, ValueError):
+                value = None
+    if value is None:
+        raise InvalidInputError(f"trial log has no array {key!r} (log type {type(log).__name__})")
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(f"trial log array {key!r} is not numeric: {exc}") from exc
+
+
+def has_array(log: Any, key: str) -> bool:
+    """Whether :func:`get_array` would find ``key``."""
+    try:
+        get_array(log, key)
+    except InvalidInputError:
+        return False
+    return True
+
+
+def get_meta(log: Any) -> dict:
+    """The log's ``meta`` dict (``log["meta"]`` or ``log.meta``), ``{}`` if it has none."""
+    meta = log.get("meta") if isinstance(log, Mapping) else getattr(log, "meta", None)
+    return dict(meta) if isinstance(meta, Mapping) else {}
+
+
+@dataclass(frozen=True)
+class TrialMetrics:
+    """The six metrics of one trial (see the module docstring for definitions and units)."""
+
+    total_d: float
+    mean_d: float
+    max_d: float
+    total_u: float
+    mean_u: float
+    max_u: float
+
+    def as_dict(self) -> dict[str, float]:
+        """``{metric name: value}`` in :data:`METRIC_NAMES` order."""
+        return {f.name: float(getattr(self, f.name)) for f in fields(self)}
+
+
+def _check_time(t: np.ndarray) -> np.ndarray:
+    if t.ndim != 1:
+        raise InvalidInputError(f"t must be one-dimensional (T,), got shape {t.shape}")
+    if t.size < 2:
+        raise InvalidInputError(f"a trial needs at least 2 samples to integrate, got {t.size}")
+    if not np.all(np.isfinite(t)):
+        raise InvalidInputError("t contains non-finite values")
+    dt = np.diff(t)
+    if np.any(dt <= 0):
+        raise InvalidInputError("t must be strictly increasing")
+    return t
+
+
+def trial_metrics(log: Any) -> TrialMetrics:
+    """Compute :class:`TrialMetrics` from one trial log (mapping or object with attributes).
+
+    Uses ``t (T,)``, ``d (T,)`` and ``tau_cmd (T, n)`` (``(T,)`` is read as n = 1).
+
+    Raises:
+        InvalidInputError: a key is missing, shapes disagree, fewer than 2 samples, ``t`` not
+            strictly increasing, or any value is NaN/inf.
+    """
+    t = _check_time(get_array(log, "t"))
+    d = get_array(log, "d")
+    u = get_array(log, "tau_cmd")
+    T = t.size
+    if d.shape != (T,):
+        raise InvalidInputError(f"d must have shape ({T},) like t, got {d.shape}")
+    if u.ndim == 1:
+        u = u[:, None]
+    if u.ndim != 2 or u.shape[0] != T or u.shape[1] == 0:
+        raise InvalidInputError(f"tau_cmd must have shape ({T}, n), got {u.shape}")
+    if not np.all(np.isfinite(d)):
+        raise InvalidInputError("d contains non-finite values (diverged trial?)")
+    if not np.all(np.isfinite(u)):
+        raise InvalidInputError("tau_cmd contains non-finite values (diverged trial?)")
+    if np.any(d < 0):
+        raise InvalidInputError("d is a norm and must be non-negative")
+    duration = float(t[-1] - t[0])
+    unorm = np.linalg.norm(u, axis=1)
+    return TrialMetrics(
+        total_d=float(np.sqrt(trapezoid(d * d, t))),
+        mean_d=float(trapezoid(d, t) / duration),
+        max_d=float(np.max(d)),
+        total_u=float(np.sqrt(trapezoid(unorm * unorm, t))),
+        mean_u=float(trapezoid(unorm, t) / duration),
+        max_u=float(np.max(unorm)),
+    )
+
+
+def metrics_frame(entries: Iterable[tuple[str, int, Any]]):
+    """A tidy DataFrame, one row per trial, for :mod:`dqadmittance.analysis.tables`.
+
+    Args:
+        entries: ``(controller, pair, log)`` triples; ``controller`` in {"tidfl","tpid","tac"},
+            ``pair`` the index of the initial/desired pose pair (the same for all controllers).
+
+    Returns:
+        DataFrame with columns ``controller, pair, status, duration`` and :data:`METRIC_NAMES`
+        (``status`` from ``meta["status"]`` if present, else ``"ok"``).
+    """
+    import pandas as pd
+
+    rows = []
+    for controller, pair, log in entries:
+        m = trial_metrics(log)
+        t = get_array(log, "t")
+        rows.append(
+            {
+                "controller": str(controller).lower(),
+                "pair": int(pair),
+                "status": str(get_meta(log).get("status", "ok")),
+                "duration": float(t[-1] - t[0]),
+                **m.as_dict(),
+            }
+        )
+    cols = ["controller", "pair", "status", "duration", *METRIC_NAMES]
+    return pd.DataFrame(rows, columns=cols)
+

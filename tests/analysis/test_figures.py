@@ -1,0 +1,100 @@
+"""Figures 5-10 write non-empty PNG and PDF files from small synthetic logs."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+from dqrobotics import DQ, exp, log, vec6, vec8
+
+from dqadmittance.analysis import figures as F
+from dqadmittance.analysis.metrics import METRIC_NAMES
+from dqadmittance.errors import InvalidInputError
+
+
+def _pose(theta, p) -> np.ndarray:
+    """vec8 of the unit DQ exp(θ/2·(rotation) + ε p/2) from vec6(log) = [θ; t]."""
+    g = np.concatenate([np.asarray(theta) / 2, np.asarray(p) / 2])
+    return np.asarray(vec8(exp(DQ([0, *g[:3], 0, *g[3:]]))), dtype=float)
+
+
+def synthetic_log(controller: str, T: int = 60, seed: int = 0) -> dict:
+    rng = np.random.default_rng(seed)
+    t = np.arange(T) * 0.005
+    decay = np.exp(-t / 0.1)
+    x_d = np.array([_pose([0.1, -0.2, 0.3], [0.4, 0.0, 0.5])] * T)
+    x_c = np.array([_pose([0.1, -0.2, 0.3 + 0.05 * s], [0.4, 0.0, 0.5 - 0.02 * s]) for s in decay])
+    x = np.array([_pose([0.1, -0.2, 0.3 + 0.08 * s], [0.4, 0.01 * s, 0.5 - 0.03 * s]) for s in decay])
+    log_ = {
+        "t": t,
+        "x": x,
+        "x_c": x_c,
+        "x_d": x_d,
+        "d": np.linalg.norm(x - x_c, axis=1),
+        "tau_cmd": rng.normal(size=(T, 7)),
+        "wrench_eff": np.column_stack([0.1 * rng.normal(size=(T, 2)), -4.3 * np.ones(T), 0.01 * rng.normal(size=(T, 3))]),
+        "diag_cond_M": 50 + 5 * np.sin(t),
+        "meta": {"controller": controller, "status": "ok"},
+    }
+    if controller == "tac":
+        log_["diag_cond_MD"] = 0.5 * log_["diag_cond_M"]
+    return log_
+
+
+@pytest.fixture(scope="module")
+def logs():
+    return {c: synthetic_log(c, seed=i) for i, c in enumerate(["tidfl", "tpid", "tac"])}
+
+
+def _check(paths, n_expected):
+    assert len(paths) == n_expected
+    for p in paths:
+        assert p.is_file() and p.stat().st_size > 1000
+    for p in paths:
+        head = p.read_bytes()[:8]
+        if p.suffix == ".png":
+            assert head.startswith(b"\x89PNG")
+        else:
+            assert p.suffix == ".pdf" and head.startswith(b"%PDF")
+
+
+def test_log_coefficients_are_two_log(logs):
+    v = logs["tac"]["x"][:3]
+    c = F.log_coefficients(v)
+    ref = 2 * np.asarray(vec6(log(DQ(v[0]))))
+    assert c.shape == (3, 6) and np.allclose(c[0], ref)
+    assert np.allclose(F.log_coefficients(logs["tac"]["x_d"][:1])[0], [0.1, -0.2, 0.3, 0.4, 0.0, 0.5], atol=1e-12)
+    with pytest.raises(InvalidInputError):
+        F.log_coefficients(np.zeros((2, 6)))
+
+
+def test_fig5_to_fig8(tmp_path, logs):
+    _check(F.fig5_wrench(logs, tmp_path), 2)
+    _check(F.fig6_log_coefficients(logs, tmp_path), 6)  # one figure per controller
+    _check(F.fig7_error_norm(logs, tmp_path), 2)
+    _check(F.fig8_conditioning(logs, tmp_path), 2)
+
+
+def test_figures_accept_attribute_logs(tmp_path, logs):
+    from types import SimpleNamespace
+
+    obj = {c: SimpleNamespace(**v) for c, v in logs.items()}
+    _check(F.fig7_error_norm(obj, tmp_path), 2)
+
+
+def test_fig8_needs_conditioning(tmp_path, logs):
+    bare = {k: {kk: vv for kk, vv in v.items() if not kk.startswith("diag_")} for k, v in logs.items()}
+    with pytest.raises(InvalidInputError):
+        F.fig8_conditioning(bare, tmp_path)
+
+
+def test_boxplots(tmp_path):
+    rng = np.random.default_rng(0)
+    df = pd.DataFrame(
+        [{"controller": c, "pair": k, **{m: abs(rng.normal(1 + i, 0.2)) for m in METRIC_NAMES}}
+         for i, c in enumerate(["tidfl", "tpid", "tac"]) for k in range(8)]
+    )
+    _check(F.fig9_error_boxplots(df, tmp_path), 2)
+    _check(F.fig10_control_boxplots(df, tmp_path), 2)
+    with pytest.raises(InvalidInputError):
+        F.fig9_error_boxplots(df.drop(columns=["max_d"]), tmp_path)

@@ -1,0 +1,109 @@
+"""Metrics against closed-form integrals (independent of the trapezoid implementation)."""
+
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from dqadmittance.analysis.metrics import (
+    METRIC_NAMES,
+    TrialMetrics,
+    metrics_frame,
+    trial_metrics,
+)
+from dqadmittance.errors import InvalidInputError
+
+
+def _log(t, d, u):
+    return {"t": t, "d": d, "tau_cmd": u}
+
+
+def test_exponential_error_and_constant_control_match_closed_form():
+    T = 5.0
+    t = np.linspace(0.0, T, 20001)
+    d = np.exp(-t)
+    u = np.tile([3.0, 0.0, -4.0], (t.size, 1))  # ‖u‖ = 5
+    m = trial_metrics(_log(t, d, u))
+    # ∫ e^{-2t} dt = (1 - e^{-2T})/2 ;  ∫ e^{-t} dt = 1 - e^{-T}
+    assert m.total_d == pytest.approx(math.sqrt((1 - math.exp(-2 * T)) / 2), rel=1e-7)
+    assert m.mean_d == pytest.approx((1 - math.exp(-T)) / T, rel=1e-7)
+    assert m.max_d == 1.0
+    assert m.total_u == pytest.approx(5.0 * math.sqrt(T), rel=1e-12)
+    assert m.mean_u == pytest.approx(5.0, rel=1e-12)
+    assert m.max_u == pytest.approx(5.0, rel=1e-12)
+
+
+def test_linear_integrand_is_exact_for_trapezoid_on_nonuniform_grid():
+    # d(t) = t, d² is quadratic: trapezoid error is h²-order; ‖u‖ = a t (linear): mean exact.
+    t = np.sort(np.concatenate([[0.0, 2.0], np.random.default_rng(1).uniform(0, 2, 4000)]))
+    d = t.copy()
+    u = np.stack([0.6 * t, 0.8 * t], axis=1)  # ‖u‖ = t
+    m = trial_metrics(_log(t, d, u))
+    assert m.mean_d == pytest.approx(1.0, rel=1e-12)  # (1/2)∫₀² t dt = 1
+    assert m.mean_u == pytest.approx(1.0, rel=1e-12)
+    assert m.total_d == pytest.approx(math.sqrt(8.0 / 3.0), rel=1e-5)  # ∫₀² t² = 8/3
+    assert m.max_d == 2.0 and m.max_u == pytest.approx(2.0)
+
+
+def test_sine_against_closed_form():
+    t = np.linspace(0.0, math.pi, 50001)
+    d = np.abs(np.sin(t))
+    u = np.sin(t)[:, None] * np.array([[1.0, 2.0, 2.0]])  # ‖u‖ = 3|sin t|
+    m = trial_metrics(_log(t, d, u))
+    assert m.total_d == pytest.approx(math.sqrt(math.pi / 2), rel=1e-8)
+    assert m.mean_d == pytest.approx(2 / math.pi, rel=1e-8)
+    assert m.total_u == pytest.approx(3 * math.sqrt(math.pi / 2), rel=1e-8)
+    assert m.max_u == pytest.approx(3.0, rel=1e-8)
+
+
+def test_object_with_attributes_and_as_dict():
+    t = np.linspace(0, 1, 11)
+    log = SimpleNamespace(t=t, d=np.zeros(11), tau_cmd=np.ones((11, 7)))
+    m = trial_metrics(log)
+    assert isinstance(m, TrialMetrics)
+    d = m.as_dict()
+    assert list(d) == list(METRIC_NAMES)
+    assert d["total_d"] == 0.0 and d["mean_u"] == pytest.approx(math.sqrt(7))
+    with pytest.raises(Exception):
+        m.total_d = 1.0  # frozen
+
+
+def test_object_with_arrays_mapping():
+    class Log:
+        def __init__(self):
+            t = np.linspace(0, 1, 5)
+            self.arrays = {"t": t, "d": t, "tau_cmd": np.zeros((5, 7))}
+
+    assert trial_metrics(Log()).max_d == 1.0
+
+
+@pytest.mark.parametrize(
+    "mutate",
+    [
+        lambda L: L.update(d=np.array([0.0, np.nan, 0.0])),
+        lambda L: L.update(tau_cmd=np.array([[0.0], [np.inf], [0.0]])),
+        lambda L: L.update(t=np.array([0.0, 0.0, 1.0])),
+        lambda L: L.update(t=np.array([]), d=np.array([]), tau_cmd=np.zeros((0, 7))),
+        lambda L: L.update(t=np.array([0.0]), d=np.array([0.0]), tau_cmd=np.zeros((1, 7))),
+        lambda L: L.update(d=np.zeros(4)),
+        lambda L: L.update(tau_cmd=np.zeros((2, 7))),
+        lambda L: L.pop("d"),
+    ],
+)
+def test_invalid_inputs_raise(mutate):
+    L = _log(np.array([0.0, 0.5, 1.0]), np.zeros(3), np.zeros((3, 7)))
+    mutate(L)
+    with pytest.raises(InvalidInputError):
+        trial_metrics(L)
+
+
+def test_metrics_frame_columns():
+    t = np.linspace(0, 1, 11)
+    log = {"t": t, "d": t, "tau_cmd": np.ones((11, 7)), "meta": {"status": "ok"}}
+    df = metrics_frame([("TIDFL", 0, log), ("tac", 0, log)])
+    assert list(df["controller"]) == ["tidfl", "tac"]
+    assert set(METRIC_NAMES) <= set(df.columns)
+    assert (df["status"] == "ok").all() and df["duration"].iloc[0] == pytest.approx(1.0)
