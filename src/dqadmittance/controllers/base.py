@@ -9,10 +9,13 @@ one), the pose error and the saturated integral of ``vec8 x̃`` (Section 5).
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.linalg.lapack import dgesvd as _dgesvd
+from scipy.linalg.lapack import dsyevd as _dsyevd
 
 from ..admittance import CompliantReference
 from ..errors import InvalidInputError, NonFiniteError
@@ -62,7 +65,9 @@ def pinv(J: np.ndarray) -> np.ndarray:
     The same as ``np.linalg.pinv(J, rcond=PINV_RCOND)`` (tested) without its generic overhead;
     for the 8×7 pose Jacobian (rank 6) the 7th singular value (~1e-17) is dropped.
     """
-    u, s, vt = np.linalg.svd(J, full_matrices=False)
+    u, s, vt, info = _dgesvd(J, full_matrices=0)  # SciPy's LAPACK, without numpy's wrapper cost
+    if info != 0:
+        u, s, vt = np.linalg.svd(J, full_matrices=False)
     k = int(np.count_nonzero(s > PINV_RCOND * s[0]))
     return (vt[:k].T / s[:k]) @ u[:, :k].T
 
@@ -140,8 +145,9 @@ class InnerController(ABC):
         J = terms.J
         x_err = terms.x_vec - ref.x_c_vec
         x_err_dot = J @ dq - ref.x_c_dot
-        self.integral = np.clip(self.integral + self.Ts * x_err, -self.integral_limit, self.integral_limit)
-        joint = J_pinv @ np.column_stack((x_err, x_err_dot, self.integral))  # (n, 3)
+        lim = self.integral_limit
+        self.integral = np.minimum(np.maximum(self.integral + self.Ts * x_err, -lim), lim)
+        joint = J_pinv @ np.array((x_err, x_err_dot, self.integral)).T  # (n, 3)
         combined = (joint * self._kq_stack).sum(axis=1)  # K_Pq e + K_Dq ė + K_Iq ∫e
         left = J if self.gain_mapping == "pinv" else J_pinv.T
         a_x = ref.x_c_ddot - left @ combined
@@ -164,15 +170,19 @@ class InnerController(ABC):
         dq = np.asarray(dq, dtype=float)
         if q.shape != (self.n,) or dq.shape != (self.n,):
             raise InvalidInputError(f"q and dq must have shape ({self.n},), got {q.shape} and {dq.shape}")
-        _check_finite(q, "q", step)
-        _check_finite(dq, "dq", step)
-        for what, arr in (("x_c", ref.x_c_vec), ("x_c_dot", ref.x_c_dot), ("x_c_ddot", ref.x_c_ddot), ("wrench", ref.wrench_c)):
-            _check_finite(arr, what, step)
+        checks = (("q", q), ("dq", dq), ("x_c", ref.x_c_vec), ("x_c_dot", ref.x_c_dot), ("x_c_ddot", ref.x_c_ddot), ("wrench", ref.wrench_c))
+        # one cheap test (a sum of squares is finite iff every entry is, barring overflow);
+        # the per-array test only to name the offender
+        if not math.isfinite(sum(float(arr @ arr) for _, arr in checks)):
+            for what, arr in checks:
+                _check_finite(arr, what, step)
         J_pinv = pinv(terms.J)
         tau, diag = self._torque(q, dq, ref, terms, J_pinv)
         if self.null_space_damping:
             tau = tau - self.null_space_damping * (dq - J_pinv @ (terms.J @ dq))
-        _check_finite(tau, "torque", step)
+        if not math.isfinite(float(tau @ tau)):
+            _check_finite(tau, "torque", step)
+            raise NonFiniteError("torque (overflow)", tau, step)
         return Command(tau, diag)
 
     @abstractmethod
@@ -182,5 +192,7 @@ class InnerController(ABC):
 
 def condition_number(M: np.ndarray) -> float:
     """cond(M) = σ₁/σₙ of a symmetric positive definite matrix."""
-    s = np.linalg.eigvalsh(M)
+    s, _, info = _dsyevd(M, compute_v=0)
+    if info != 0:
+        s = np.linalg.eigvalsh(M)
     return float(s[-1] / s[0])

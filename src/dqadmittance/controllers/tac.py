@@ -31,6 +31,7 @@ conditioned; the diagnostics report ``bounds_valid = False``.
 from __future__ import annotations
 
 import numpy as np
+from scipy.linalg.lapack import dsyevd as _dsyevd
 
 from ..errors import InvalidInputError
 from .base import InnerController, diagonal_gain
@@ -118,7 +119,9 @@ class TAC(InnerController):
         J, M = terms.J, terms.M
         dq_r = J_pinv @ (ref.x_c_dot - self.alpha * x_err)
         ddq_r = J_pinv @ (ref.x_c_ddot - self.alpha * x_err_dot - terms.J_dot @ dq)
-        sigma, U = np.linalg.eigh(M)
+        sigma, U, info = _dsyevd(M)  # symmetric eigendecomposition (SciPy's LAPACK), ascending
+        if info != 0:
+            sigma, U = np.linalg.eigh(M)
         sigma, U = sigma[::-1], U[:, ::-1]  # descending
         beta_min, beta_max, eta_min, eta_max = self.bounds(sigma)
         bounds_valid = bool(beta_min < beta_max)
@@ -130,7 +133,8 @@ class TAC(InnerController):
             nu = -self.L * (proj * (U.T @ s))  # −L Yᵀ s
             rate, projected = self.adaptation_rate(a_hat, nu, eta_min, eta_max)
             self.a_hat = a_hat + self.Ts * rate
-            cond_md = float(np.max(sigma + a_hat) / np.min(sigma + a_hat))
+            md = sigma + a_hat
+            cond_md = float(md.max() / md.min())
         else:
             conditioning = np.zeros(self.n)
             projected = np.zeros(self.n, dtype=bool)
