@@ -129,7 +129,7 @@ class Admittance:
         w = np.asarray(wrench_eff, dtype=float)
         if w.shape != (6,):
             raise InvalidInputError(f"wrench_eff must have shape (6,), got {w.shape}")
-        if not np.isfinite(w).all():
+        if not math.isfinite(float(w @ w)) and not np.isfinite(w).all():
             raise NonFiniteError("wrench", w)
         y, y_dot = self.y, self.y_dot
         # wrench in the compliant frame: r_eff^c = r_c* r_eff (eq. after 18)
@@ -146,7 +146,7 @@ class Admittance:
         x_c_vec, x_c_dot, x_c_ddot = prods[:, 0], prods[:, 1], prods[:, 2]
         x_d_dot = np.asarray(x_d_dot, dtype=float)
         x_d_ddot = np.asarray(x_d_ddot, dtype=float)
-        if x_d_dot.any() or x_d_ddot.any():
+        if float(x_d_dot @ x_d_dot + x_d_ddot @ x_d_ddot) != 0.0:  # a moving x_d
             hm = sign * haminus8(DQ(xdc_conj[:, 0]))
             x_c_dot = x_c_dot + hm @ x_d_dot
             x_c_ddot = x_c_ddot + hm @ x_d_ddot + 2.0 * sign * (hamiplus8(DQ(x_d_dot)) @ xdc_conj[:, 1])
@@ -164,22 +164,17 @@ class Admittance:
         return np.linalg.eigvals(self._a)
 
 
-def _hp4(a, b, c, d) -> np.ndarray:
-    """H⁺₄ of the quaternion (a, b, c, d): ``H⁺₄(u) v = u v``."""
-    return np.array([[a, -b, -c, -d], [b, a, -d, c], [c, d, a, -b], [d, -c, b, a]])
-
-
 def _exp_and_derivatives(y: np.ndarray, y_dot: np.ndarray, y_ddot: np.ndarray) -> np.ndarray:
     """``vec8`` of x = exp(y), ẋ = Q8 ẏ and ẍ = Q̇8 ẏ + Q8 ÿ as the columns of an (8, 3) array.
 
     The same quantities as :func:`dqadmittance.dq.q8_log` / :func:`~dqadmittance.dq.q8_dot_log`
     (tested equal), written with the quaternion identities ``x = r + ε ½ p r``,
     ``ẋ = ṙ + ε ½ (ṗ r + p ṙ)``, ``ẍ = r̈ + ε ½ (p̈ r + 2 ṗ ṙ + p r̈)``, ``ṙ = Q4 θ̇``,
-    ``r̈ = Q̇4 θ̇ + Q4 θ̈``, ``p = 2t``; one small matrix product per term (hot path).
+    ``r̈ = Q̇4 θ̇ + Q4 θ̈``, ``p = 2t``; in scalar arithmetic (hot path: 8×3 values).
     """
-    a, b, c = float(y[0]), float(y[1]), float(y[2])
-    ad, bd, cd = float(y_dot[0]), float(y_dot[1]), float(y_dot[2])
-    add, bdd, cdd = float(y_ddot[0]), float(y_ddot[1]), float(y_ddot[2])
+    a, b, c, p1, p2, p3 = y.tolist()
+    ad, bd, cd, pd1, pd2, pd3 = y_dot.tolist()
+    add, bdd, cdd, pdd1, pdd2, pdd3 = y_ddot.tolist()
     s = math.sqrt(a * a + b * b + c * c)
     big_theta, f, fp = dqh._theta_functions(s)
     th_thd = a * ad + b * bd + c * cd
@@ -199,40 +194,55 @@ def _exp_and_derivatives(y: np.ndarray, y_dot: np.ndarray, y_ddot: np.ndarray) -
         k2 * b + k3 * bd + k4 * b + big_theta * bdd,
         k2 * c + k3 * cd + k4 * c + big_theta * cdd,
     )
-    rot = np.array([[math.cos(s), big_theta * a, big_theta * b, big_theta * c], r_dot, r_ddot]).T  # (4, 3)
-    hp_p = _hp4(0.0, 2.0 * y[3], 2.0 * y[4], 2.0 * y[5])
-    hp_pd = _hp4(0.0, 2.0 * y_dot[3], 2.0 * y_dot[4], 2.0 * y_dot[5])
-    hp_pdd = _hp4(0.0, 2.0 * y_ddot[3], 2.0 * y_ddot[4], 2.0 * y_ddot[5])
-    p_rots = hp_p @ rot  # p r, p ṙ, p r̈
-    pd_rots = hp_pd @ rot[:, :2]  # ṗ r, ṗ ṙ
-    dual = 0.5 * p_rots
-    dual[:, 1] += 0.5 * pd_rots[:, 0]
-    dual[:, 2] += 0.5 * (hp_pdd @ rot[:, 0]) + pd_rots[:, 1]
-    return np.vstack((rot, dual))
+    r = (math.cos(s), big_theta * a, big_theta * b, big_theta * c)
+    # dual parts with p = 2t pure: ½ p r ; ½ (ṗ r + p ṙ) ; ½ (p̈ r + 2 ṗ ṙ + p r̈)  (½·2 = 1)
+    pr, pdr = _pure_mul(p1, p2, p3, r), _pure_mul(pd1, pd2, pd3, r)
+    prd, pdrd = _pure_mul(p1, p2, p3, r_dot), _pure_mul(pd1, pd2, pd3, r_dot)
+    prdd, pddr = _pure_mul(p1, p2, p3, r_ddot), _pure_mul(pdd1, pdd2, pdd3, r)
+    return np.array(
+        [
+            (r[i], r_dot[i], r_ddot[i]) for i in range(4)
+        ]
+        + [(pr[i], pdr[i] + prd[i], pddr[i] + 2.0 * pdrd[i] + prdd[i]) for i in range(4)]
+    )
+
+
+def _pure_mul(u1: float, u2: float, u3: float, q) -> tuple[float, float, float, float]:
+    """Quaternion product (0, u) q for a pure u and q = (w, v): (−u·v, w u + u × v)."""
+    w, v1, v2, v3 = q
+    return (
+        -(u1 * v1 + u2 * v2 + u3 * v3),
+        w * u1 + u2 * v3 - u3 * v2,
+        w * u2 + u3 * v1 - u1 * v3,
+        w * u3 + u1 * v2 - u2 * v1,
+    )
 
 
 def _rotate_wrench(q: np.ndarray, w: np.ndarray) -> np.ndarray:
     """:func:`dqadmittance.dq.rotate_wrench` for the hot path (q = vec4 of a unit quaternion)."""
-    qw, qx, qy, qz = float(q[0]), float(q[1]), float(q[2]), float(q[3])
-    out = np.empty(6)
+    qw, qx, qy, qz = q.tolist()
+    wl = w.tolist()
+    out = []
     for k in (0, 3):
-        vx, vy, vz = float(w[k]), float(w[k + 1]), float(w[k + 2])
+        vx, vy, vz = wl[k], wl[k + 1], wl[k + 2]
         # v' = v + 2 q_w (u × v) + 2 u × (u × v), u = (qx, qy, qz)
         cx, cy, cz = qy * vz - qz * vy, qz * vx - qx * vz, qx * vy - qy * vx
-        out[k] = vx + 2.0 * (qw * cx + qy * cz - qz * cy)
-        out[k + 1] = vy + 2.0 * (qw * cy + qz * cx - qx * cz)
-        out[k + 2] = vz + 2.0 * (qw * cz + qx * cy - qy * cx)
-    return out
+        out += (
+            vx + 2.0 * (qw * cx + qy * cz - qz * cy),
+            vy + 2.0 * (qw * cy + qz * cx - qx * cz),
+            vz + 2.0 * (qw * cz + qx * cy - qy * cx),
+        )
+    return np.array(out)
 
 
 def _gamma_log(y: np.ndarray, wrench_c: np.ndarray) -> np.ndarray:
     """``Γ_log = G_logᵀ(exp y) ς`` (eq. 17) without forming G_log: ``Γ = [2 Q4ᵀ vec4(m̄ r); 2 f]``
     with ``m̄ = (0, m)`` (since ``H⁻₄(r*)ᵀ = H⁻₄(r)`` for a unit r)."""
-    a, b, c = float(y[0]), float(y[1]), float(y[2])
+    a, b, c = y[:3].tolist()
     s = math.sqrt(a * a + b * b + c * c)
     big_theta, f, _ = dqh._theta_functions(s)
     w, x1, x2, x3 = math.cos(s), big_theta * a, big_theta * b, big_theta * c
-    m1, m2, m3 = float(wrench_c[3]), float(wrench_c[4]), float(wrench_c[5])
+    f1, f2, f3, m1, m2, m3 = wrench_c.tolist()
     # v = m̄ r (quaternion product (0, m)(w, x))
     v0 = -m1 * x1 - m2 * x2 - m3 * x3
     v1 = m1 * w + m2 * x3 - m3 * x2
@@ -244,8 +254,8 @@ def _gamma_log(y: np.ndarray, wrench_c: np.ndarray) -> np.ndarray:
             2.0 * (proj * a + big_theta * v1),
             2.0 * (proj * b + big_theta * v2),
             2.0 * (proj * c + big_theta * v3),
-            2.0 * wrench_c[0],
-            2.0 * wrench_c[1],
-            2.0 * wrench_c[2],
+            2.0 * f1,
+            2.0 * f2,
+            2.0 * f3,
         ]
     )

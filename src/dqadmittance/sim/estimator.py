@@ -1,0 +1,73 @@
+"""Joint velocity and acceleration from the measured angles (Section 5: only q is measured).
+
+``q̇_k = (q_k − q_{k−1}) / Ts`` and ``q̈_k = (q̇_k − q̇_{k−1}) / Ts`` (backward differences, the
+paper's choice). Optional first-order low-pass (documented extension, off by default): with
+``a = exp(−2π f_c Ts)`` the velocity is ``q̇_k = a q̇_{k−1} + (1 − a) (q_k − q_{k−1}) / Ts``
+(a discretised ``1 / (τ s + 1)``, τ = 1/(2π f_c)), and q̈ is the backward difference of the
+filtered q̇ passed through the same filter. The first sample gives q̇ = q̈ = 0 (the arm starts at
+rest).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import InvalidInputError
+
+
+class BackwardDifference:
+    """State estimator from joint angles.
+
+    Args:
+        n: number of joints.
+        Ts: sample period [s].
+        cutoff_hz: low-pass cut-off f_c [Hz] or ``None`` (no filter, default).
+    """
+
+    def __init__(self, n: int = 7, Ts: float = 0.005, cutoff_hz: float | None = None):
+        if int(n) < 1:
+            raise InvalidInputError(f"n must be >= 1, got {n}")
+        try:
+            Ts = float(Ts)
+        except (TypeError, ValueError):
+            raise InvalidInputError(f"Ts must be a positive time in s, got {Ts!r}") from None
+        if not (np.isfinite(Ts) and Ts > 0):
+            raise InvalidInputError(f"Ts must be a positive finite time in s, got {Ts}")
+        if cutoff_hz is not None:
+            try:
+                cutoff_hz = float(cutoff_hz)
+            except (TypeError, ValueError):
+                raise InvalidInputError(f"cutoff_hz must be a positive frequency in Hz or None, got {cutoff_hz!r}") from None
+            if not (np.isfinite(cutoff_hz) and cutoff_hz > 0):
+                raise InvalidInputError(f"cutoff_hz must be a positive finite frequency in Hz or None, got {cutoff_hz}")
+        self.n, self.Ts, self.cutoff_hz = int(n), Ts, cutoff_hz
+        self.alpha = 0.0 if cutoff_hz is None else float(np.exp(-2.0 * np.pi * cutoff_hz * Ts))
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the past samples (the next update gives q̇ = q̈ = 0)."""
+        self._q = None
+        self._dq = np.zeros(self.n)
+        self._ddq = np.zeros(self.n)
+
+    def update(self, q) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Take the new angles q [rad] (shape (n,)); return (q, q̇ [rad/s], q̈ [rad/s²]), copies."""
+        q = np.array(q, dtype=float)
+        if q.shape != (self.n,):
+            raise InvalidInputError(f"q must have shape ({self.n},), got {q.shape}")
+        if self._q is None:
+            self._q = q
+            return q.copy(), self._dq.copy(), self._ddq.copy()
+        inv = 1.0 / self.Ts
+        dq = (q - self._q) * inv
+        a = self.alpha
+        if a:
+            dq = a * self._dq + (1.0 - a) * dq
+            ddq = a * self._ddq + (1.0 - a) * (dq - self._dq) * inv
+        else:
+            ddq = (dq - self._dq) * inv
+        self._q, self._dq, self._ddq = q, dq, ddq
+        return q.copy(), dq.copy(), ddq.copy()
+
+
+__all__ = ["BackwardDifference"]

@@ -1,0 +1,276 @@
+"""The simulated LWR4+ testbed in MuJoCo (:class:`MujocoPlant`).
+
+The MJCF comes from the same parameter table as the controller's model
+(:meth:`RobotModel.mjcf`), with the testbed's :class:`~.testbed.TestbedConfig` on top:
+
+* torque motors at the LWR4+ torque limits, joint limits (MuJoCo limit constraints);
+* reflected rotor inertia (``armature``), viscous (``damping``) and Coulomb (``frictionloss``,
+  with stiction: its constraint is made stiff, ``solreffriction = 2·timestep``, ``solimp`` ≈ 1,
+  so a joint below its Coulomb level creeps < 1e-5 rad/s);
+* a 6-axis F/T sensor (MuJoCo ``force`` + ``torque`` pair) at site ``ft`` in body ``tool``,
+  whose frame is the flange (effector) frame; body ``tool`` is welded to the flange and carries
+  the tool plate (a cylinder of ``tool_mass``) and, when configured, the payload;
+* a payload (:class:`~.testbed.Payload`): a child body of ``tool`` whose mass and inertia are
+  switched on at ``t_on`` and off at ``t_off`` (``model.body_mass``/``body_inertia``), with its
+  box drawn only while attached. Chosen over a free body held by a weld equality: the weld is
+  soft (the object would wobble and bias the 1 % static check), its constraint force is not
+  part of the ``force`` sensor's subtree balance, and the free body adds 6 DOFs that keep
+  falling after release. A detached payload has zero mass and no contact, so it no longer
+  touches the robot.
+
+Torque is held over ``Ts`` (zero-order hold) and the physics is sub-stepped at ``timestep``
+(≤ 1 ms, RK4 by default).
+
+Measured wrench. MuJoCo's ``force``/``torque`` sensors give the wrench that the parent (the
+flange) applies to the child subtree (tool + payload), in the site frame, the torque about the
+site (checked: a static subtree reads +m g upwards). The wrench the *environment* applies to the
+effector is then, with the tool's own weight removed by its known model (static, as a real F/T
+gravity compensation does):
+
+    ς = −[f_s; τ_s] − [R_sᵀ m_tool g;  c_tool × R_sᵀ m_tool g]
+
+so a payload of mass m at rest reads ``f = R_sᵀ m g`` (−4.3 N along the world vertical for
+0.44 kg) and ``m = c × f`` about the sensor origin. Noise and bias are added on top.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+import mujoco
+
+from ..errors import DivergenceError, InvalidInputError
+from ..model import MjcfExtras, RobotModel
+from .plant import Measurement, Plant
+from .testbed import Payload, TestbedConfig, get_preset, lwr4_model, published_rotor_inertia
+
+SENSOR_SITE = "ft"
+TOOL_BODY = "tool"
+PAYLOAD_BODY = "payload"
+_BAD_WARNINGS = (
+    mujoco.mjtWarning.mjWARN_BADQACC,
+    mujoco.mjtWarning.mjWARN_BADQPOS,
+    mujoco.mjtWarning.mjWARN_BADQVEL,
+)
+
+
+def _f(v) -> str:
+    return " ".join(f"{float(x):.17g}" for x in np.ravel(v))
+
+
+def testbed_extras(config: TestbedConfig, payload: Payload | None) -> MjcfExtras:
+    """The MJCF fragments of the testbed: tool body with F/T site, tool plate, payload, sensors."""
+    h, r, m = config.tool_height, config.tool_radius, config.tool_mass
+    tool_inertial = ""
+    if m > 0:
+        ixx = m * (3 * r * r + h * h) / 12.0
+        izz = 0.5 * m * r * r
+        tool_inertial = f'<inertial pos="0 0 {h / 2:.17g}" mass="{m:.17g}" diaginertia="{ixx:.17g} {ixx:.17g} {izz:.17g}"/>'
+    payload_xml = ""
+    if payload is not None:
+        c = payload.com(h)
+        payload_xml = (
+            f'<body name="{PAYLOAD_BODY}" pos="{_f(c)}">'
+            f'<inertial pos="0 0 0" mass="{payload.mass:.17g}" diaginertia="{_f(payload.inertia_diag)}"/>'
+            f'<geom name="payload" type="box" size="{_f(0.5 * np.asarray(payload.size))}" mass="0" '
+            f'contype="0" conaffinity="0" rgba="0.2 0.4 0.9 1"/>'
+            f"</body>"
+        )
+    effector = (
+        f'<body name="{TOOL_BODY}">'
+        f"{tool_inertial}"
+        f'<site name="{SENSOR_SITE}" size="0.012" rgba="0 0.8 0 1"/>'
+        f'<geom name="tool_plate" type="cylinder" fromto="0 0 0 0 0 {h:.17g}" size="{r:.17g}" mass="0" '
+        f'contype="0" conaffinity="0" rgba="0.7 0.7 0.75 1"/>'
+        f"{payload_xml}"
+        f"</body>"
+    )
+    sensor = f'<force name="ft_force" site="{SENSOR_SITE}"/><torque name="ft_torque" site="{SENSOR_SITE}"/>'
+    # stiff dry friction (stiction) — see the module docstring
+    default = f'<joint solreffriction="{2 * config.timestep:.17g} 1" solimpfriction="0.999 0.9999 0.001"/>'
+    return MjcfExtras(effector=effector, sensor=sensor, default=default)
+
+
+class MujocoPlant(Plant):
+    """The LWR4+ testbed in MuJoCo.
+
+    Args:
+        config: a :class:`TestbedConfig` or a preset name (default ``"lwr4"``).
+        Ts: control period [s], a whole multiple of ``config.timestep`` (default 5 ms).
+        payload: an optional :class:`Payload` (attached and detached on its own schedule).
+        seed: seed of the sensor noise (the noise restarts at every :meth:`reset`).
+
+    Attributes:
+        robot: the plant's :class:`RobotModel` (link side + the plant's armature; no tool).
+        config, payload, model (``mujoco.MjModel``), data (``mujoco.MjData``), substeps, n, Ts,
+        armature (the plant's, shape (7,)), tau_max.
+    """
+
+    def __init__(self, config: TestbedConfig | str = "lwr4", *, Ts: float = 0.005, payload: Payload | None = None, seed: int = 0):
+        self.config = get_preset(config) if isinstance(config, str) else config
+        if not isinstance(self.config, TestbedConfig):
+            raise InvalidInputError(f"config must be a TestbedConfig or a preset name, got {type(config).__name__}")
+        if payload is not None and not isinstance(payload, Payload):
+            raise InvalidInputError(f"payload must be a Payload or None, got {type(payload).__name__}")
+        cfg = self.config
+        try:
+            Ts = float(Ts)
+        except (TypeError, ValueError):
+            raise InvalidInputError(f"Ts must be a positive time in s, got {Ts!r}") from None
+        if not (np.isfinite(Ts) and Ts > 0):
+            raise InvalidInputError(f"Ts must be a positive finite time in s, got {Ts}")
+        substeps = int(round(Ts / cfg.timestep))
+        if substeps < 1 or abs(substeps * cfg.timestep - Ts) > 1e-9 * Ts:
+            raise InvalidInputError(f"Ts = {Ts} s must be a whole multiple of the physics timestep {cfg.timestep} s")
+        self.Ts, self.substeps, self.payload = Ts, substeps, payload
+        self.seed = int(seed)
+        self.armature = cfg.plant_armature(published_rotor_inertia())
+        self.robot: RobotModel = lwr4_model(armature=self.armature)
+        p = self.robot.params
+        self.n = p.n
+        self.tau_max = p.tau_max.copy()
+        xml = self.robot.mjcf(
+            damping=cfg.friction_viscous_fraction * p.viscous,
+            frictionloss=cfg.friction_coulomb_fraction * p.coulomb,
+            timestep=cfg.timestep,
+            integrator=cfg.integrator,
+            extras=testbed_extras(cfg, payload),
+        )
+        self.xml = xml
+        self.model = mujoco.MjModel.from_xml_string(xml)
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        self._qadr = np.array([m.jnt_qposadr[m.joint(f"joint{i + 1}").id] for i in range(self.n)])
+        self._vadr = np.array([m.jnt_dofadr[m.joint(f"joint{i + 1}").id] for i in range(self.n)])
+        if not (np.array_equal(self._qadr, np.arange(self.n)) and np.array_equal(self._vadr, np.arange(self.n))):
+            raise InvalidInputError("the testbed model must have exactly the arm's hinge joints")  # pragma: no cover
+        self._site = m.site(SENSOR_SITE).id
+        fa = m.sensor_adr[m.sensor("ft_force").id]
+        ta = m.sensor_adr[m.sensor("ft_torque").id]
+        self._fsl, self._tsl = slice(fa, fa + 3), slice(ta, ta + 3)
+        self._g = m.opt.gravity.copy()
+        self._tool_weight = cfg.tool_mass * self._g
+        self._tool_com = np.array([0.0, 0.0, 0.5 * cfg.tool_height])
+        self._bias = np.asarray(cfg.ft_bias, dtype=float)
+        self._ft_std = np.array([cfg.ft_force_noise] * 3 + [cfg.ft_torque_noise] * 3)
+        self._noisy_ft = bool(np.any(self._ft_std > 0))
+        fc = cfg.ft_filter_hz
+        self._ft_alpha = 0.0 if fc == 0 else float(np.exp(-2.0 * np.pi * fc * Ts))
+        self._w_filt = None
+        if payload is not None:
+            self._pid = m.body(PAYLOAD_BODY).id
+            self._pgeom = m.geom("payload").id
+            self._payload_inertia = m.body_inertia[self._pid].copy()
+        self._bad_idx = np.array([int(w) for w in _BAD_WARNINGS])
+        self._sensor_flag = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+        m.opt.disableflags |= self._sensor_flag  # sensors are evaluated only in measure()
+        self._rng = np.random.default_rng(self.seed)
+        self._steps = 0
+        self._attached = None
+        self.last_true_wrench = np.zeros(6)
+        self.reset(np.zeros(self.n))
+
+    # -- payload --------------------------------------------------------------------------
+    @property
+    def payload_attached(self) -> bool:
+        return bool(self._attached)
+
+    def _sync_payload(self) -> None:
+        if self.payload is None:
+            return
+        want = self.payload.attached_at(self.time)
+        if want == self._attached:
+            return
+        m = self.model
+        m.body_mass[self._pid] = self.payload.mass if want else 0.0
+        m.body_inertia[self._pid] = self._payload_inertia if want else 0.0
+        m.geom_rgba[self._pgeom, 3] = 1.0 if want else 0.0
+        self._attached = want
+
+    # -- Plant interface ------------------------------------------------------------------
+    def reset(self, q0, dq0=None) -> None:
+        q0 = np.asarray(q0, dtype=float)
+        if q0.shape != (self.n,) or not np.all(np.isfinite(q0)):
+            raise InvalidInputError(f"q0 must be finite with shape ({self.n},), got {q0}")
+        p = self.robot.params
+        if np.any(q0 < p.q_min - 1e-9) or np.any(q0 > p.q_max + 1e-9):
+            raise InvalidInputError(f"q0 is outside the joint limits [{p.q_min}, {p.q_max}]: {q0}")
+        dq0 = np.zeros(self.n) if dq0 is None else np.asarray(dq0, dtype=float)
+        if dq0.shape != (self.n,) or not np.all(np.isfinite(dq0)):
+            raise InvalidInputError(f"dq0 must be finite with shape ({self.n},), got {dq0}")
+        mujoco.mj_resetData(self.model, self.data)
+        self.data.qpos[:] = q0
+        self.data.qvel[:] = dq0
+        self._steps = 0
+        self._rng = np.random.default_rng(self.seed)
+        self._attached = None
+        self._w_filt = None
+        self._sync_payload()
+        mujoco.mj_forward(self.model, self.data)
+        # until the first apply() the arm is held still (as by the controller before the trial):
+        # the t = 0 reading is static, with no inertial force of the tool
+        self.data.ctrl[:] = np.clip(self.data.qfrc_bias[: self.n], -self.tau_max, self.tau_max)
+
+    @property
+    def time(self) -> float:
+        return self._steps * self.Ts
+
+    def measure(self) -> Measurement:
+        m, d = self.model, self.data
+        self._sync_payload()
+        m.opt.disableflags &= ~self._sensor_flag
+        mujoco.mj_forward(m, d)
+        m.opt.disableflags |= self._sensor_flag
+        cfg = self.config
+        # encoders
+        q = d.qpos[: self.n].copy()
+        if cfg.encoder_noise > 0:
+            q += cfg.encoder_noise * self._rng.standard_normal(self.n)
+        if cfg.encoder_resolution > 0:
+            q = cfg.encoder_resolution * np.round(q / cfg.encoder_resolution)
+        # F/T: environment on the effector, sensor frame, tool weight removed (module docstring)
+        R = d.site_xmat[self._site].reshape(3, 3)
+        f_tool = R.T @ self._tool_weight
+        s = d.sensordata
+        w = np.empty(6)
+        w[:3] = -s[self._fsl] - f_tool
+        c = self._tool_com[2]  # the tool's CoM lies on the flange z axis: c × f = c (−f_y, f_x, 0)
+        w[3:] = -s[self._tsl]
+        w[3] += c * f_tool[1]
+        w[4] -= c * f_tool[0]
+        self.last_true_wrench = w.copy()
+        w += self._bias
+        if self._noisy_ft:
+            w += self._ft_std * self._rng.standard_normal(6)
+        a = self._ft_alpha
+        if a:
+            w = w if self._w_filt is None else a * self._w_filt + (1.0 - a) * w
+            self._w_filt = w
+            w = w.copy()
+        return Measurement(self.time, q, w)
+
+    def apply(self, tau) -> np.ndarray:
+        tau = np.asarray(tau, dtype=float)
+        if tau.shape != (self.n,):
+            raise InvalidInputError(f"tau must have shape ({self.n},), got {tau.shape}")
+        if not np.isfinite(tau).all():
+            raise DivergenceError(f"non-finite torque {tau}", self._steps)
+        tau = np.minimum(np.maximum(tau, -self.tau_max), self.tau_max)
+        self._sync_payload()
+        d = self.data
+        d.ctrl[:] = tau
+        mujoco.mj_step(self.model, d, nstep=self.substeps)
+        self._steps += 1
+        # MuJoCo resets the state itself on a NaN/huge qpos, qvel or qacc: its warning counters
+        # are the reliable signal (a finite check on the state afterwards would miss the reset).
+        counts = d.warning.number[self._bad_idx]
+        if counts.any():
+            names = [mujoco.mjtWarning(int(i)).name for i, c in zip(self._bad_idx, counts) if c]
+            raise DivergenceError(f"MuJoCo warning {', '.join(names)}: the simulation is unstable", self._steps)
+        return tau
+
+    def true_state(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.data.qpos[: self.n].copy(), self.data.qvel[: self.n].copy()
+
+
+__all__ = ["MujocoPlant", "PAYLOAD_BODY", "SENSOR_SITE", "TOOL_BODY", "testbed_extras"]

@@ -1,0 +1,324 @@
+"""What the simulated testbed has that the controller does not know: :class:`TestbedConfig`.
+
+Two presets (:func:`get_preset`):
+
+``ideal``
+    Every imperfection off: no friction, no sensor noise or bias, no tool, the controller's
+    model equals the plant (same link parameters, same armature). The plant still has the
+    reflected rotor inertia of ``lwr4`` (10 % of the published values): with the link-side
+    model alone the paper's gains are unstable at Ts = 5 ms (``K_Dq Ts / M₇₇ ≈ 400``, see
+    ``shared/models/lwr4/README.md``), so armature is part of the arm, not an imperfection —
+    here the controller knows it exactly.
+
+``lwr4``
+    A realistic LWR4+ behind its joint-torque loop. Values and reasons:
+
+    * **Friction** — 10 % of the motor-side values identified by Jubien et al. 2014
+      (``RobotParams.viscous``/``.coulomb``: 14.4…1.6 N m s/rad, 11.9…4.72 N m) is kept, i.e.
+      1.44…0.16 N m s/rad and 1.19…0.47 N m. The LWR4+ commands joint torque through an inner
+      torque loop on the link-side torque sensors; with torque-feedback gain K_T the motor-side
+      friction and rotor inertia seen from a torque command shrink by about 1/(1 + K_T)
+      (Albu-Schäffer, Ott, Hirzinger, IJRR 2007, the LWR's own controller). K_T is not
+      published; K_T ≈ 9 (a factor 10) is our assumption, exposed for sweeps.
+    * **Reflected rotor inertia** — the same 10 % of Jubien's values for joints 3–7
+      (2.01, 1.92, 0.776, 0.391, 0.399 kg m²). Joints 1–2 are not separable in that
+      identification; we use joint 3's value (2.01 kg m²) for them (they carry drives at least
+      as large), so the plant has 0.201, 0.201, 0.201, 0.192, 0.0776, 0.0391, 0.0399 kg m².
+    * **Controller armature** — the controller's model knows a round nominal 0.1 kg m² on every
+      joint (the value the project's stability sketch used): it underestimates joints 1–4 by
+      about half and overestimates the wrist (joints 5–7) by 1.3–2.6×.
+    * **Link parameters** — the controller's link masses and inertias are 10 % too large
+      (``link_scale = 1.1``; published LWR4 inertial models differ by more than that).
+    * **Encoders** — quantisation 1e-5 rad (assumed: motor-side encoder behind the 160:1
+      harmonic drive; no public LWR4+ figure) plus white noise of 2e-6 rad std.
+    * **F/T sensor** — white noise 0.06 N / 0.0015 N m std (about one count of an ATI Mini45,
+      1/16 N and 1/752 N m) and a small residual bias after taring
+      (0.05, −0.03, 0.08 N; 1e-3, −1e-3, 5e-4 N m).
+    * **F/T low-pass** — 5 Hz first-order (F/T sensors filter in their DSP; ATI's Net F/T
+      offers low-pass settings down to a few Hz). Needed: the sensor also measures the inertial
+      forces of everything beyond it (tool, payload), and the admittance's ẍ_c responds to the
+      wrench without delay. Its apparent translational mass is M_d/4 = 0.375 kg (y holds half
+      the translation and Γ_t = 2 f), less than the 0.44 kg payload, and TPID/TAC amplify ẍ_c
+      in low-inertia directions; with the one-period sampling delay that loop is unstable
+      unfiltered (measured: TPID and TAC diverge within 1–2 s of attaching the payload; at
+      10 Hz TAC still diverges at ~6 s; at 5 Hz all three run a 12 s trial).
+    * **Tool plate** — a 0.1 kg aluminium disc (r = 4 cm, h = 1 cm) at the flange, part of the
+      plant; the controller's model does not include it (its integral term absorbs the 1 N
+      weight), the F/T reading removes its weight with its exact known model.
+
+Overrides: ``get_preset("lwr4").replace(friction_coulomb_fraction=0.2)`` (validated).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..errors import InvalidInputError, UnknownNameError
+
+N_JOINTS = 7
+INTEGRATORS = ("RK4", "Euler", "implicit", "implicitfast")
+
+
+def _nonneg(value: Any, name: str) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise InvalidInputError(f"{name} must be a number, got {value!r}") from None
+    if not np.isfinite(v) or v < 0:
+        raise InvalidInputError(f"{name} must be finite and >= 0, got {value!r}")
+    return v
+
+
+def _scalar_or_vector(value: Any, n: int, name: str, positive: bool) -> float | tuple[float, ...]:
+    """A non-negative (or positive) scalar, or a tuple of n of them (canonical, JSON-able)."""
+    arr = np.asarray(value, dtype=float) if not isinstance(value, str) else None
+    if arr is None or not (arr.ndim == 0 or arr.shape == (n,)):
+        raise InvalidInputError(f"{name} must be a scalar or a sequence of {n} numbers, got {value!r}")
+    if not np.all(np.isfinite(arr)) or np.any(arr < 0) or (positive and np.any(arr == 0)):
+        raise InvalidInputError(f"{name} must be finite and {'> 0' if positive else '>= 0'}, got {value!r}")
+    return float(arr) if arr.ndim == 0 else tuple(float(v) for v in arr)
+
+
+@dataclass(frozen=True)
+class TestbedConfig:
+    """The simulated testbed's imperfections (what the controller does not know). SI units.
+
+    Attributes:
+        name: preset name (``"custom"`` after an override that changes values).
+        friction_viscous_fraction: fraction of ``RobotParams.viscous`` (motor side, Jubien 2014)
+            the plant keeps as joint damping [-].
+        friction_coulomb_fraction: fraction of ``RobotParams.coulomb`` kept as Coulomb friction
+            (MuJoCo ``frictionloss``, with stiction) [-].
+        rotor_inertia_fraction: fraction of ``RobotParams.rotor_inertia`` kept as armature [-].
+        rotor_inertia_j12: value used for joints 1–2, which have no published rotor inertia
+            [kg m²] (multiplied by the fraction like the others).
+        controller_armature: the armature the controller's model has [kg m²]: a scalar, one per
+            joint, or ``"plant"`` for exactly the plant's.
+        link_scale: factor on the controller model's link masses and inertias (scalar or per
+            link) — its relative link-parameter error.
+        encoder_resolution: encoder quantisation step [rad] (0: none).
+        encoder_noise: encoder white-noise standard deviation [rad], added before quantisation.
+        ft_force_noise, ft_torque_noise: F/T white-noise std [N], [N m].
+        ft_bias: F/T bias ``[f; m]`` [N, N m] (sensor frame), 6 numbers.
+        ft_filter_hz: cut-off of the F/T sensor's first-order low-pass [Hz] (0: none), applied
+            to the reading once per control period (``a = exp(−2π f_c Ts)``).
+        tool_mass: mass of the tool plate at the flange [kg] (0: no tool).
+        tool_radius, tool_height: the plate's size (a cylinder along the flange z axis) [m].
+        timestep: physics step [s], ≤ 1 ms; the control period must be a multiple of it.
+        integrator: MuJoCo integrator (default ``"RK4"``).
+    """
+
+    name: str = "custom"
+    friction_viscous_fraction: float = 0.0
+    friction_coulomb_fraction: float = 0.0
+    rotor_inertia_fraction: float = 0.1
+    rotor_inertia_j12: float = 2.01
+    controller_armature: Any = "plant"
+    link_scale: Any = 1.0
+    encoder_resolution: float = 0.0
+    encoder_noise: float = 0.0
+    ft_force_noise: float = 0.0
+    ft_torque_noise: float = 0.0
+    ft_bias: tuple = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    ft_filter_hz: float = 0.0
+    tool_mass: float = 0.0
+    tool_radius: float = 0.04
+    tool_height: float = 0.01
+    timestep: float = 1e-3
+    integrator: str = "RK4"
+
+    def __post_init__(self):
+        put = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
+        if not isinstance(self.name, str) or not self.name:
+            raise InvalidInputError(f"name must be a non-empty string, got {self.name!r}")
+        for key in (
+            "friction_viscous_fraction",
+            "friction_coulomb_fraction",
+            "rotor_inertia_fraction",
+            "rotor_inertia_j12",
+            "encoder_resolution",
+            "encoder_noise",
+            "ft_force_noise",
+            "ft_torque_noise",
+            "ft_filter_hz",
+            "tool_mass",
+        ):
+            put(key, _nonneg(getattr(self, key), key))
+        for key in ("tool_radius", "tool_height"):
+            v = _nonneg(getattr(self, key), key)
+            if v == 0:
+                raise InvalidInputError(f"{key} must be > 0, got {v}")
+            put(key, v)
+        ts = _nonneg(self.timestep, "timestep")
+        if not 0 < ts <= 1e-3:
+            raise InvalidInputError(f"timestep must be in (0, 1e-3] s (sub-steps of at most 1 ms), got {ts}")
+        put("timestep", ts)
+        if self.integrator not in INTEGRATORS:
+            raise InvalidInputError(f"integrator must be one of {INTEGRATORS}, got {self.integrator!r}")
+        if isinstance(self.controller_armature, str):
+            if self.controller_armature != "plant":
+                raise InvalidInputError(
+                    f"controller_armature must be 'plant', a number or {N_JOINTS} numbers [kg m^2], "
+                    f"got {self.controller_armature!r}"
+                )
+        else:
+            put("controller_armature", _scalar_or_vector(self.controller_armature, N_JOINTS, "controller_armature", False))
+        put("link_scale", _scalar_or_vector(self.link_scale, N_JOINTS, "link_scale", True))
+        bias = np.asarray(self.ft_bias, dtype=float) if not isinstance(self.ft_bias, str) else np.zeros(0)
+        if bias.shape != (6,) or not np.all(np.isfinite(bias)):
+            raise InvalidInputError(f"ft_bias must be 6 finite numbers [f; m], got {self.ft_bias!r}")
+        put("ft_bias", tuple(float(v) for v in bias))
+
+    # -- derived --------------------------------------------------------------------------
+    def plant_armature(self, rotor_inertia: np.ndarray) -> np.ndarray:
+        """The plant's armature [kg m²], shape (7,), from the published ``rotor_inertia``
+        (joints with no value — zeros — get ``rotor_inertia_j12``)."""
+        ri = np.asarray(rotor_inertia, dtype=float).copy()
+        ri[:2] = np.where(ri[:2] > 0, ri[:2], self.rotor_inertia_j12)
+        return self.rotor_inertia_fraction * ri
+
+    def controller_armature_vector(self, rotor_inertia: np.ndarray) -> np.ndarray:
+        """The controller model's armature [kg m²], shape (7,)."""
+        if isinstance(self.controller_armature, str):
+            return self.plant_armature(rotor_inertia)
+        return np.broadcast_to(np.asarray(self.controller_armature, dtype=float), (N_JOINTS,)).copy()
+
+    def replace(self, **changes) -> "TestbedConfig":
+        """A validated copy with ``changes``; unknown keys raise :class:`InvalidInputError`."""
+        known = {f.name for f in dataclasses.fields(self)}
+        bad = sorted(set(changes) - known)
+        if bad:
+            raise InvalidInputError(f"unknown testbed setting(s) {bad}; known: {sorted(known)}")
+        if "name" not in changes and any(getattr(self, k) != v for k, v in changes.items()):
+            changes["name"] = "custom" if self.name == "custom" else f"{self.name}+custom"
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        """JSON-able dict (round-trips through ``TestbedConfig(**d)``)."""
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+
+
+PRESETS: dict[str, TestbedConfig] = {
+    "ideal": TestbedConfig(name="ideal"),
+    "lwr4": TestbedConfig(
+        name="lwr4",
+        friction_viscous_fraction=0.1,
+        friction_coulomb_fraction=0.1,
+        rotor_inertia_fraction=0.1,
+        rotor_inertia_j12=2.01,
+        controller_armature=0.1,
+        link_scale=1.1,
+        encoder_resolution=1e-5,
+        encoder_noise=2e-6,
+        ft_force_noise=0.06,
+        ft_torque_noise=0.0015,
+        ft_bias=(0.05, -0.03, 0.08, 1e-3, -1e-3, 5e-4),
+        ft_filter_hz=5.0,
+        tool_mass=0.1,
+    ),
+}
+
+
+def get_preset(name: str) -> TestbedConfig:
+    """The testbed preset ``name`` (``"ideal"`` | ``"lwr4"``); unknown names list the known."""
+    if isinstance(name, TestbedConfig):
+        return name
+    try:
+        return PRESETS[name]
+    except (KeyError, TypeError):
+        raise UnknownNameError("testbed preset", str(name), list(PRESETS)) from None
+
+
+@dataclass(frozen=True)
+class Payload:
+    """An object put on the tool plate at ``t_on`` and taken off at ``t_off`` (paper: 0.44 kg).
+
+    It is a solid box of uniform density resting centred on the plate (its CoM on the flange z
+    axis at ``tool_height + size_z/2``, shifted by ``offset`` in the flange x-y plane), rigidly
+    held while attached.
+
+    Attributes:
+        mass: [kg] (> 0).
+        size: box edge lengths (x, y, z) [m]; a scalar means a cube. Default 6 cm cube.
+        t_on: attach time [s] (≥ 0); applied at the first control instant ≥ t_on.
+        t_off: detach time [s] (> t_on) or ``None`` (never).
+        offset: lateral CoM offset (x, y) in the flange frame [m].
+    """
+
+    mass: float = 0.44
+    size: Any = 0.06
+    t_on: float = 0.0
+    t_off: float | None = None
+    offset: tuple = (0.0, 0.0)
+
+    def __post_init__(self):
+        put = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
+        m = _nonneg(self.mass, "payload mass")
+        if m == 0:
+            raise InvalidInputError("payload mass must be > 0 (use no payload instead)")
+        put("mass", m)
+        size = np.asarray(self.size, dtype=float) if not isinstance(self.size, str) else np.zeros(0)
+        if size.ndim == 0:
+            size = np.full(3, float(size))
+        if size.shape != (3,) or not np.all(np.isfinite(size)) or np.any(size <= 0):
+            raise InvalidInputError(f"payload size must be a positive number or 3 positive numbers [m], got {self.size!r}")
+        put("size", tuple(float(v) for v in size))
+        put("t_on", _nonneg(self.t_on, "payload t_on"))
+        if self.t_off is not None:
+            t_off = _nonneg(self.t_off, "payload t_off")
+            if t_off <= self.t_on:
+                raise InvalidInputError(f"payload t_off must be > t_on, got t_on={self.t_on}, t_off={t_off}")
+            put("t_off", t_off)
+        off = np.asarray(self.offset, dtype=float) if not isinstance(self.offset, str) else np.zeros(0)
+        if off.shape != (2,) or not np.all(np.isfinite(off)):
+            raise InvalidInputError(f"payload offset must be 2 finite numbers (x, y) [m], got {self.offset!r}")
+        put("offset", tuple(float(v) for v in off))
+
+    @property
+    def inertia_diag(self) -> np.ndarray:
+        """Principal inertia about the CoM [kg m²] (uniform box)."""
+        a, b, c = self.size
+        return self.mass / 12.0 * np.array([b * b + c * c, a * a + c * c, a * a + b * b])
+
+    def com(self, tool_height: float) -> np.ndarray:
+        """CoM in the flange frame [m]."""
+        return np.array([self.offset[0], self.offset[1], tool_height + 0.5 * self.size[2]])
+
+    def attached_at(self, t: float) -> bool:
+        return t >= self.t_on - 1e-9 and (self.t_off is None or t < self.t_off - 1e-9)
+
+    def to_dict(self) -> dict:
+        return {"mass": self.mass, "size": list(self.size), "t_on": self.t_on, "t_off": self.t_off, "offset": list(self.offset)}
+
+
+
+
+@functools.lru_cache(maxsize=1)
+def _lwr4_params():
+    from ..robots import load_lwr4_params
+
+    return load_lwr4_params()
+
+
+def lwr4_model(armature=0.0, link_scale=1.0):
+    """``dqadmittance.lwr4(armature=..., link_scale=...)`` without re-reading the YAML table
+    (the table is parsed once per process; the result is identical)."""
+    from ..model import RobotModel
+
+    params = _lwr4_params()
+    if not np.all(np.asarray(link_scale) == 1.0):
+        params = params.scaled(link_scale)
+    return RobotModel(params, armature=armature)
+
+
+def published_rotor_inertia() -> np.ndarray:
+    """``RobotParams.rotor_inertia`` of the LWR4+ table [kg m²] (zeros for joints 1–2)."""
+    return _lwr4_params().rotor_inertia.copy()
+
+
+__all__ = ["INTEGRATORS", "PRESETS", "Payload", "TestbedConfig", "get_preset", "lwr4_model", "published_rotor_inertia"]

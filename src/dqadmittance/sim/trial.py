@@ -1,0 +1,480 @@
+"""One trial: one plant, one control loop, seeded (``docs/INTERFACES.md``, "One control step").
+
+:class:`TrialSpec` says what to run, :func:`run_trial` runs it and returns a :class:`TrialLog`
+(one row per control step, the fields of ``docs/INTERFACES.md``), bit-identical for the same
+spec. Each step k (t = k Ts):
+
+1. ``meas = plant.measure()``; 2. ``q, q̇, q̈ = estimator.update(meas.q)``;
+3. ``terms = controller_model.terms(q, q̇)`` (the controller's model, see
+   :class:`~.testbed.TestbedConfig`); 4. ``ref = admittance.step(x_d, 0, 0, ς, P(x))``;
+5. ``cmd = controller.step(q, q̇, ref, terms, k)``; 6. ``τ = safety.filter(cmd.tau)``,
+   ``plant.apply(τ)``, then the safety monitor checks the new true state; 7. log row k
+   (``q_true`` of row k is the true state at t_k, before the step).
+
+A diverging trial (non-finite values, MuJoCo instability, speed beyond the bound) stops with
+:class:`~dqadmittance.errors.DivergenceError` whose ``log`` is the partial :class:`TrialLog`
+(``meta["status"] == "diverged"``), or returns it with ``on_divergence="return"``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import uuid
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from dqrobotics import DQ, P, vec8
+
+from ..errors import DivergenceError, InvalidInputError, NonFiniteError, UnknownNameError
+from .estimator import BackwardDifference
+from .plant import Plant
+from .safety import DEFAULT_SPEED_BOUND_FACTOR, Safety
+from .testbed import Payload, TestbedConfig, get_preset, lwr4_model, published_rotor_inertia
+
+CONTROLLER_NAMES = ("tidfl", "tpid", "tac")
+INITIAL_CONDITIONS = ("x0", "xd")
+PLANTS = ("mujoco", "ideal")
+Q_PAPER = (0.0, 0.5, np.pi / 2, -np.pi / 2, 0.0, 0.0, 0.0)
+
+#: arrays of every log, in this order (plus ``diag_<key>`` per diagnostics key)
+LOG_FIELDS = ("t", "q", "dq", "q_true", "tau_cmd", "tau_applied", "x", "x_c", "x_d", "wrench_eff", "wrench_c", "d")
+_META_KEY = "__meta__"
+
+
+def _jsonable(value: Any) -> Any:
+    """Canonical JSON-able form (numpy → lists/floats, tuples → lists)."""
+    if isinstance(value, np.ndarray):
+        return _jsonable(value.tolist())
+    if isinstance(value, (np.bool_, bool)):
+        return bool(value)
+    if isinstance(value, (np.integer,)):
+        return int(value)
+    if isinstance(value, (np.floating,)):
+        return float(value)
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, (TestbedConfig, Payload)):
+        return _jsonable(value.to_dict())
+    return value
+
+
+def _vector(value: Any, n: int, name: str) -> tuple[float, ...]:
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidInputError(f"{name} must be {n} numbers, got {value!r}") from None
+    if arr.shape != (n,) or not np.all(np.isfinite(arr)):
+        raise InvalidInputError(f"{name} must be {n} finite numbers, got {value!r}")
+    return tuple(float(v) for v in arr)
+
+
+def _gain(value: Any, name: str):
+    from ..admittance import spd_matrix
+
+    spd_matrix(value, 6, name)  # validates (raises InvalidInputError)
+    arr = np.asarray(value, dtype=float)
+    return float(arr) if arr.ndim == 0 else _jsonable(arr)
+
+
+def _positive(value: Any, name: str) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise InvalidInputError(f"{name} must be a positive number, got {value!r}") from None
+    if not (np.isfinite(v) and v > 0):
+        raise InvalidInputError(f"{name} must be finite and > 0, got {value!r}")
+    return v
+
+
+@dataclass(frozen=True)
+class TrialSpec:
+    """What one trial runs. Validated on construction; SI units.
+
+    Attributes:
+        controller: ``"tidfl" | "tpid" | "tac"``.
+        controller_options: keyword options of the controller (JSON-able), e.g. ``{"K_Pq": 25}``.
+        q0: initial joint angles [rad] (7); default the paper's [0, 0.5, π/2, −π/2, 0, 0, 0].
+        q_d: desired joint angles [rad] (x_d = FK(q_d)), or ``None``.
+        x_d: desired pose as vec8 (unit DQ), or ``None``. With neither, x_d = x(0) (hold the
+            initial pose: the wrench experiment).
+        duration: simulated time [s]; the trial has round(duration / Ts) steps.
+        Ts: control period [s] (default 5 ms).
+        initial_condition: ``"x0"`` → x_c(0) = x(0) (free motion), ``"xd"`` → x_c(0) = x_d.
+        payload: a :class:`Payload` (or its dict), or ``None``.
+        testbed: a preset name or a :class:`TestbedConfig` (default ``"lwr4"``).
+        M_d, B_d, K_d: admittance gains (scalar × I₆, 6 diagonal values, or 6×6); paper 1.5/300/100.
+        shortest_path: admittance option (default False, the paper).
+        seed: seed of the sensor noise.
+        velocity_filter_hz: optional low-pass cut-off of the estimator [Hz] (default none).
+        speed_bound_factor: divergence bound as a multiple of the speed limits (default 5).
+    """
+
+    controller: str = "tac"
+    controller_options: dict = field(default_factory=dict)
+    q0: Any = Q_PAPER
+    q_d: Any = None
+    x_d: Any = None
+    duration: float = 10.0
+    Ts: float = 0.005
+    initial_condition: str = "x0"
+    payload: Any = None
+    testbed: Any = "lwr4"
+    M_d: Any = 1.5
+    B_d: Any = 300.0
+    K_d: Any = 100.0
+    shortest_path: bool = False
+    seed: int = 0
+    velocity_filter_hz: float | None = None
+    speed_bound_factor: float = DEFAULT_SPEED_BOUND_FACTOR
+
+    def __post_init__(self):
+        put = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
+        if self.controller not in CONTROLLER_NAMES:
+            raise UnknownNameError("controller", str(self.controller), CONTROLLER_NAMES)
+        if not isinstance(self.controller_options, dict):
+            raise InvalidInputError(f"controller_options must be a dict, got {type(self.controller_options).__name__}")
+        opts = _jsonable(dict(self.controller_options))
+        try:
+            json.dumps(opts)
+        except TypeError as err:
+            raise InvalidInputError(f"controller_options must be JSON-able: {err}") from None
+        put("controller_options", opts)
+        put("q0", _vector(self.q0, 7, "q0"))
+        if self.q_d is not None and self.x_d is not None:
+            raise InvalidInputError("give q_d or x_d, not both")
+        if self.q_d is not None:
+            put("q_d", _vector(self.q_d, 7, "q_d"))
+        if self.x_d is not None:
+            xd = _vector(self.x_d, 8, "x_d")
+            r, dpart = np.array(xd[:4]), np.array(xd[4:])
+            if abs(np.linalg.norm(r) - 1.0) > 1e-6 or abs(float(r @ dpart)) > 1e-6:
+                raise InvalidInputError(f"x_d must be a unit dual quaternion (|P| = 1, P·D = 0), got {xd}")
+            put("x_d", xd)
+        put("duration", _positive(self.duration, "duration"))
+        put("Ts", _positive(self.Ts, "Ts"))
+        if round(self.duration / self.Ts) < 1:
+            raise InvalidInputError(f"duration {self.duration} s is shorter than one period Ts = {self.Ts} s")
+        if self.initial_condition not in INITIAL_CONDITIONS:
+            raise InvalidInputError(f"initial_condition must be one of {INITIAL_CONDITIONS}, got {self.initial_condition!r}")
+        if isinstance(self.payload, dict):
+            try:
+                put("payload", Payload(**self.payload))
+            except TypeError as err:
+                raise InvalidInputError(f"bad payload: {err}") from None
+        elif self.payload is not None and not isinstance(self.payload, Payload):
+            raise InvalidInputError(f"payload must be a Payload, a dict or None, got {type(self.payload).__name__}")
+        if isinstance(self.testbed, dict):
+            try:
+                put("testbed", TestbedConfig(**self.testbed))
+            except TypeError as err:
+                raise InvalidInputError(f"bad testbed config: {err}") from None
+        elif isinstance(self.testbed, str):
+            get_preset(self.testbed)  # UnknownNameError on a bad name
+        elif not isinstance(self.testbed, TestbedConfig):
+            raise InvalidInputError(f"testbed must be a preset name or a TestbedConfig, got {type(self.testbed).__name__}")
+        for key in ("M_d", "B_d", "K_d"):
+            put(key, _gain(getattr(self, key), key))
+        put("shortest_path", bool(self.shortest_path))
+        if isinstance(self.seed, bool) or int(self.seed) != self.seed or self.seed < 0:
+            raise InvalidInputError(f"seed must be a non-negative integer, got {self.seed!r}")
+        put("seed", int(self.seed))
+        if self.velocity_filter_hz is not None:
+            put("velocity_filter_hz", _positive(self.velocity_filter_hz, "velocity_filter_hz"))
+        put("speed_bound_factor", _positive(self.speed_bound_factor, "speed_bound_factor"))
+
+    @property
+    def steps(self) -> int:
+        return int(round(self.duration / self.Ts))
+
+    @property
+    def testbed_config(self) -> TestbedConfig:
+        return get_preset(self.testbed) if isinstance(self.testbed, str) else self.testbed
+
+    def replace(self, **changes) -> "TrialSpec":
+        """A validated copy with ``changes``."""
+        known = {f.name for f in dataclasses.fields(self)}
+        bad = sorted(set(changes) - known)
+        if bad:
+            raise InvalidInputError(f"unknown trial setting(s) {bad}; known: {sorted(known)}")
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        """JSON-able, fully resolved (the testbed preset expanded); ``TrialSpec.from_dict`` inverts it."""
+        d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        d["testbed"] = self.testbed_config.to_dict()
+        d["payload"] = None if self.payload is None else self.payload.to_dict()
+        return _jsonable(d)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "TrialSpec":
+        known = {f.name for f in dataclasses.fields(cls)}
+        bad = sorted(set(d) - known)
+        if bad:
+            raise InvalidInputError(f"unknown trial setting(s) {bad}; known: {sorted(known)}")
+        return cls(**d)
+
+
+class TrialLog:
+    """Per-step arrays of one trial (``LOG_FIELDS`` + ``diag_<key>``) and its ``meta`` dict.
+
+    Arrays are attributes (``log.q``, ``log.diag_cond_M``) and items (``log["d"]``).
+    """
+
+    def __init__(self, arrays: dict[str, np.ndarray], meta: dict):
+        object.__setattr__(self, "arrays", dict(arrays))
+        object.__setattr__(self, "meta", dict(meta))
+
+    def __getattr__(self, name: str):
+        arrays = self.__dict__.get("arrays", {})
+        if name in arrays:
+            return arrays[name]
+        raise AttributeError(f"TrialLog has no field {name!r}; fields: {sorted(arrays)}")
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.arrays[name]
+
+    def __len__(self) -> int:
+        return int(self.arrays["t"].shape[0])
+
+    def __repr__(self) -> str:
+        return f"TrialLog({len(self)} steps, controller={self.meta.get('controller')!r}, status={self.meta.get('status')!r})"
+
+    @property
+    def fields(self) -> list[str]:
+        return list(self.arrays)
+
+    def equals(self, other: "TrialLog") -> bool:
+        """Bit-identical arrays (NaN == NaN) and equal meta."""
+        if self.arrays.keys() != other.arrays.keys() or self.meta != other.meta:
+            return False
+        return all(
+            a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes()
+            for a, b in ((self.arrays[k], other.arrays[k]) for k in self.arrays)
+        )
+
+    def save(self, path) -> Path:
+        """Write one ``.npz`` atomically (temp file in the same folder + ``os.replace``)."""
+        path = Path(path)
+        if path.suffix != ".npz":
+            path = path.with_name(path.name + ".npz")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
+        try:
+            with open(tmp, "xb") as fh:
+                np.savez(fh, **self.arrays, **{_META_KEY: np.array(json.dumps(self.meta, sort_keys=True))})
+                fh.flush()
+                os.fsync(fh.fileno())
+            os.replace(tmp, path)
+        except BaseException:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+            raise
+        return path
+
+    @classmethod
+    def load(cls, path) -> "TrialLog":
+        path = Path(path)
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                arrays = {k: z[k] for k in z.files if k != _META_KEY}
+                meta = json.loads(str(z[_META_KEY])) if _META_KEY in z.files else {}
+        except (OSError, ValueError, KeyError) as err:
+            raise InvalidInputError(f"cannot read trial log {path}: {err}") from None
+        return cls(arrays, meta)
+
+
+def _versions() -> dict:
+    import importlib.metadata as md
+
+    out = {}
+    for pkg in ("dqadmittance", "mujoco", "pin", "dqrobotics", "numpy"):
+        try:
+            out[pkg] = md.version(pkg)
+        except md.PackageNotFoundError:  # pragma: no cover
+            out[pkg] = None
+    return out
+
+
+def make_plant(spec: TrialSpec, plant: str | Plant = "mujoco") -> Plant:
+    """The plant of a trial: ``"mujoco"`` (:class:`MujocoPlant` with the spec's testbed, payload
+    and seed) or ``"ideal"`` (:class:`IdealPlant` with the plant's armature only — no friction,
+    noise, tool or payload). A :class:`Plant` instance is used as is."""
+    cfg = spec.testbed_config
+    if isinstance(plant, Plant):
+        return plant
+    if plant == "mujoco":
+        from .mujoco_plant import MujocoPlant
+
+        return MujocoPlant(cfg, Ts=spec.Ts, payload=spec.payload, seed=spec.seed)
+    if plant == "ideal":
+        from .ideal import IdealPlant
+
+        if spec.payload is not None:
+            raise InvalidInputError("the ideal plant has no payload; use plant='mujoco'")
+        substeps = int(round(spec.Ts / cfg.timestep))
+        return IdealPlant(lwr4_model(armature=cfg.plant_armature(published_rotor_inertia())), Ts=spec.Ts, substeps=max(substeps, 1))
+    raise UnknownNameError("plant", str(plant), PLANTS)
+
+
+def run_trial(
+    spec: TrialSpec,
+    plant: str | Plant = "mujoco",
+    progress: bool = False,
+    *,
+    controller=None,
+    on_divergence: str = "raise",
+) -> TrialLog:
+    """Run one trial (see the module docstring) and return its :class:`TrialLog`.
+
+    Args:
+        spec: the trial.
+        plant: ``"mujoco"`` (default) | ``"ideal"`` | a :class:`Plant` instance (tests).
+        progress: show a tqdm progress bar.
+        controller: an ``InnerController`` instance to use instead of
+            ``make_controller(spec.controller, ...)`` (tests, custom loops).
+        on_divergence: ``"raise"`` (default: :class:`DivergenceError` with ``.log``) or
+            ``"return"`` (return the partial log, ``meta["status"] == "diverged"``).
+    """
+    from ..admittance import Admittance
+
+    if not isinstance(spec, TrialSpec):
+        raise InvalidInputError(f"spec must be a TrialSpec, got {type(spec).__name__}")
+    if on_divergence not in ("raise", "return"):
+        raise InvalidInputError(f"on_divergence must be 'raise' or 'return', got {on_divergence!r}")
+    plant_name = plant if isinstance(plant, str) else type(plant).__name__
+    if isinstance(plant, str) and plant not in PLANTS:
+        raise UnknownNameError("plant", plant, PLANTS)
+    cfg = spec.testbed_config
+    ctrl_armature = cfg.controller_armature_vector(published_rotor_inertia())
+    model = lwr4_model(armature=ctrl_armature, link_scale=cfg.link_scale)
+    the_plant = make_plant(spec, plant)
+    n, Ts, T = model.n, spec.Ts, spec.steps
+    if abs(the_plant.Ts - Ts) > 1e-12:
+        raise InvalidInputError(f"the plant's Ts {the_plant.Ts} differs from the spec's {Ts}")
+    if controller is None:
+        from ..controllers import make_controller
+
+        controller = make_controller(spec.controller, n=n, Ts=Ts, **spec.controller_options)
+    admittance = Admittance(M_d=spec.M_d, B_d=spec.B_d, K_d=spec.K_d, Ts=Ts, shortest_path=spec.shortest_path)
+    estimator = BackwardDifference(n, Ts, spec.velocity_filter_hz)
+    safety = Safety.for_robot(model, spec.speed_bound_factor)
+
+    the_plant.reset(np.asarray(spec.q0))
+    meas = the_plant.measure()
+    x0 = model.fkm(estimator.update(meas.q)[0])
+    estimator.reset()
+    if spec.q_d is not None:
+        x_d = model.fkm(np.asarray(spec.q_d))
+    elif spec.x_d is not None:
+        x_d = DQ(np.asarray(spec.x_d))
+    else:
+        x_d = x0
+    x_c0 = x0 if spec.initial_condition == "x0" else x_d
+    admittance.reset(x_d, x_c0)
+    controller.reset()
+
+    # preallocated log
+    L = {
+        "t": Ts * np.arange(T, dtype=float),
+        "q": np.empty((T, n)),
+        "dq": np.empty((T, n)),
+        "q_true": np.empty((T, n)),
+        "tau_cmd": np.empty((T, n)),
+        "tau_applied": np.empty((T, n)),
+        "x": np.empty((T, 8)),
+        "x_c": np.empty((T, 8)),
+        "x_d": np.tile(vec8(x_d), (T, 1)),
+        "wrench_eff": np.empty((T, 6)),
+        "wrench_c": np.empty((T, 6)),
+        "d": np.empty(T),
+    }
+    log_q, log_dq, log_qt, log_tc, log_ta = L["q"], L["dq"], L["q_true"], L["tau_cmd"], L["tau_applied"]
+    log_x, log_xc, log_w, log_wc, log_d = L["x"], L["x_c"], L["wrench_eff"], L["wrench_c"], L["d"]
+    diag: dict[str, np.ndarray] = {}
+    zero8 = np.zeros(8)
+    rows = 0
+    status, reason, stop_step = "ok", "", None
+
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=T, unit="step", desc=f"{spec.controller} {plant_name}", mininterval=0.5, leave=False)
+    chunk = 200
+    try:
+        for k in range(T):
+            if k:
+                meas = the_plant.measure()
+            q, dq, _ = estimator.update(meas.q)
+            q_true = the_plant.true_state()[0]
+            terms = model.terms(q, dq)
+            ref = admittance.step(x_d, zero8, zero8, meas.wrench, P(terms.x))
+            cmd = controller.step(q, dq, ref, terms, k)
+            tau = safety.filter(cmd.tau, k)
+            if not diag:
+                for key, value in cmd.diagnostics.items():
+                    v = np.asarray(value)
+                    diag["diag_" + key] = np.zeros((T,) + v.shape, dtype=bool if v.dtype == bool else float)
+            for key, value in cmd.diagnostics.items():
+                diag["diag_" + key][k] = value
+            log_q[k] = meas.q
+            log_dq[k] = dq
+            log_qt[k] = q_true
+            log_tc[k] = cmd.tau
+            log_ta[k] = tau
+            log_x[k] = terms.x_vec
+            log_xc[k] = ref.x_c_vec
+            log_w[k] = meas.wrench
+            log_wc[k] = ref.wrench_c
+            log_d[k] = np.linalg.norm(terms.x_vec - ref.x_c_vec)
+            rows = k + 1
+            the_plant.apply(tau)
+            q_new, dq_new = the_plant.true_state()
+            safety.check(q_new, dq_new, k + 1)
+            if bar is not None and rows % chunk == 0:
+                bar.update(chunk)
+    except (DivergenceError, NonFiniteError) as err:
+        status = "diverged"
+        reason = err.reason if isinstance(err, DivergenceError) else str(err)
+        stop_step = err.step if err.step is not None else rows
+        if isinstance(err, DivergenceError) and err.step is not None and err.step < 0:
+            stop_step = rows
+    finally:
+        if bar is not None:
+            bar.update(rows - bar.n)
+            bar.close()
+
+    arrays = {key: value[:rows] for key, value in L.items()}
+    for key, value in diag.items():
+        arrays[key] = value[:rows]
+    meta = {
+        "controller": spec.controller,
+        "seed": spec.seed,
+        "preset": cfg.name,
+        "plant": plant_name,
+        "status": status,
+        "reason": reason,
+        "stop_step": stop_step,
+        "steps": rows,
+        "saturated_steps": int(safety.saturated_steps),
+        "safety": safety.summary(),
+        "duration": spec.duration,
+        "Ts": Ts,
+        "plant_armature": _jsonable(getattr(the_plant, "armature", None)),
+        "controller_armature": _jsonable(ctrl_armature),
+        "spec": spec.to_dict(),
+        "versions": _versions(),
+    }
+    log = TrialLog(arrays, meta)
+    if status == "diverged" and on_divergence == "raise":
+        raise DivergenceError(reason, stop_step, log)
+    return log
+
+
+__all__ = ["CONTROLLER_NAMES", "LOG_FIELDS", "Q_PAPER", "TrialLog", "TrialSpec", "make_plant", "run_trial"]
