@@ -46,6 +46,11 @@ Two presets (:func:`get_preset`):
       plant; the controller's model does not include it (its integral term absorbs the 1 N
       weight), the F/T reading removes its weight with its exact known model.
 
+    * **Integrator** — ``implicitfast`` at 1 ms (MuJoCo's recommended integrator for damped,
+      frictional joints; one dynamics evaluation per sub-step instead of RK4's four: measured
+      1.2–1.5× faster trials, final d equal to 2 digits). ``ideal`` keeps RK4, which matches
+      the exact-model plant to ~1e-14 rad.
+
 Overrides: ``get_preset("lwr4").replace(friction_coulomb_fraction=0.2)`` (validated).
 """
 
@@ -220,6 +225,7 @@ PRESETS: dict[str, TestbedConfig] = {
         ft_bias=(0.05, -0.03, 0.08, 1e-3, -1e-3, 5e-4),
         ft_filter_hz=5.0,
         tool_mass=0.1,
+        integrator="implicitfast",
     ),
 }
 
