@@ -1,0 +1,427 @@
+"""Free-motion campaign (Section 5.3) and the resumable trial runner shared by both experiments.
+
+Pairs.  For each initial configuration ``q0[s]`` (``campaign.q0``), ``trials_per_start``
+desired configurations are drawn from ``N(q0[s], sigma² I₇)`` (``sigma`` read as a standard
+deviation in rad per joint); a draw with any joint outside the joint limits is rejected and
+the whole vector redrawn.  Each start has its own random stream
+(``SeedSequence([seed, 2, s])``), so the pairs do not depend on the number of workers or on
+the order of execution, and raising ``trials_per_start`` keeps the earlier pairs.
+
+Common random numbers.  The trial list is controller × pair; every controller gets the same
+pair and the same plant-noise seed (``SeedSequence([seed, 1, s, k])``) for that pair.
+
+Runner.  :func:`run_trials` runs the trials that are not finished yet through an
+:class:`~dqadmittance.experiments.executors.Executor` (local process pool by default), with a
+progress bar (trials done / total, ETA).  Each worker writes its own trial to the
+:class:`~dqadmittance.experiments.store.ResultsStore` atomically as soon as it finishes, so an
+interruption loses only the trials still running, and the next run skips every finished one.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import time
+import traceback
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from ..errors import ConfigError, DivergenceError
+from .config import ExperimentConfig, _joint_limits
+from .executors import Executor, make_executor
+from .store import ResultsStore, atomic_write
+from .trials import (
+    SEED_TAG_CAMPAIGN_NOISE,
+    SEED_TAG_DRAWS,
+    TrialRequest,
+    common_fields,
+    derived_seed,
+    simulate,
+)
+
+CAMPAIGN_SECTIONS = ("seed", "sim", "admittance", "gains", "tac", "campaign")
+"""The configuration sections a campaign's results depend on (compared when resuming)."""
+
+
+# --------------------------------------------------------------------------------------------
+# pairs
+
+
+@dataclass(frozen=True)
+class Pair:
+    """One initial/desired configuration pair of the campaign.
+
+    Attributes:
+        index: global pair index 0..(starts × trials_per_start − 1) — the ``pair`` column.
+        start: index of q0 in ``campaign.q0``; k: index of the draw for that start.
+        q0, q_d: initial and desired configurations [rad], (7,).
+        draws: how many draws the rejection took (1 = first draw inside the limits).
+        noise_seed: the plant-noise seed every controller uses on this pair.
+    """
+
+    index: int
+    start: int
+    k: int
+    q0: tuple[float, ...]
+    q_d: tuple[float, ...]
+    draws: int
+    noise_seed: int
+
+    @property
+    def label(self) -> str:
+        return f"s{self.start}-d{self.k:02d}"
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "index": self.index,
+            "label": self.label,
+            "start": self.start,
+            "k": self.k,
+            "q0": list(self.q0),
+            "q_d": list(self.q_d),
+            "draws": self.draws,
+            "noise_seed": self.noise_seed,
+        }
+
+
+def campaign_pairs(cfg: ExperimentConfig) -> list[Pair]:
+    """The campaign's (q0, q_d) pairs, deterministic in ``cfg.seed`` (see the module doc).
+
+    Raises:
+        ConfigError: no draw inside the joint limits within ``campaign.max_redraws``.
+    """
+    c = cfg.campaign
+    q_min, q_max = _joint_limits()
+    pairs: list[Pair] = []
+    for s, q0 in enumerate(c.q0):
+        rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, SEED_TAG_DRAWS, s]))
+        mean = np.asarray(q0, dtype=float)
+        for k in range(c.trials_per_start):
+            for draw in range(1, c.max_redraws + 1):
+                q_d = rng.normal(mean, c.sigma)
+                if np.all(q_d >= q_min) and np.all(q_d <= q_max):
+                    break
+            else:
+                raise ConfigError(
+                    f"campaign.q0[{s}]: no desired configuration inside the joint limits in "
+                    f"campaign.max_redraws = {c.max_redraws} draws; lower campaign.sigma or move q0 inwards"
+                )
+            pairs.append(
+                Pair(
+                    index=len(pairs),
+                    start=s,
+                    k=k,
+                    q0=tuple(float(v) for v in mean),
+                    q_d=tuple(float(v) for v in q_d),
+                    draws=draw,
+                    noise_seed=derived_seed(cfg.seed, SEED_TAG_CAMPAIGN_NOISE, s, k),
+                )
+            )
+    return pairs
+
+
+def campaign_requests(cfg: ExperimentConfig, pairs: Sequence[Pair] | None = None) -> list[TrialRequest]:
+    """Controller × pair, pair-major (all controllers of pair 0, then pair 1, ...), so a
+    partial campaign stays balanced across controllers."""
+    pairs = campaign_pairs(cfg) if pairs is None else pairs
+    common = common_fields(cfg)
+    return [
+        TrialRequest(
+            id=f"{ctrl}-{p.label}",
+            experiment="campaign",
+            controller=ctrl,
+            q0=p.q0,
+            q_d=p.q_d,
+            duration=cfg.campaign.duration,
+            seed=p.noise_seed,
+            pair=p.index,
+            start=p.start,
+            label=p.label,
+            **common,
+        )
+        for p in pairs
+        for ctrl in cfg.campaign.controllers
+    ]
+
+
+# --------------------------------------------------------------------------------------------
+# the runner
+
+
+def analysis_metrics(log: Any) -> dict[str, float]:
+    """Default metrics function: the six metrics of :mod:`dqadmittance.analysis.metrics`."""
+    from ..analysis.metrics import trial_metrics
+
+    return trial_metrics(log).as_dict()
+
+
+@dataclass(frozen=True)
+class _Job:
+    request: TrialRequest
+    store_root: str
+    trial_fn: Callable[[TrialRequest], Any]
+    metrics_fn: Callable[[Any], dict] | None
+
+
+def _base_record(req: TrialRequest) -> dict[str, Any]:
+    return {
+        "id": req.id,
+        "experiment": req.experiment,
+        "controller": req.controller,
+        "pair": req.pair,
+        "start": req.start,
+        "label": req.label,
+        "seed": req.seed,
+        "request": req.to_dict(),
+    }
+
+
+def execute_trial(job: _Job) -> dict[str, Any]:
+    """Run one trial and store it (runs in a worker).  Returns its record.
+
+    ``status`` is ``"ok"`` / ``"diverged"`` (finished: log + record written) or ``"error"``
+    (the trial function raised something other than DivergenceError: an ``.error.json`` with
+    the traceback is written and the trial is retried by the next run).
+    """
+    req = job.request
+    store = ResultsStore(job.store_root)
+    base = _base_record(req)
+    t0 = time.perf_counter()
+    try:
+        try:
+            log = job.trial_fn(req)
+            meta = dict(getattr(log, "meta", None) or {})
+            status = str(meta.get("status", "ok"))
+            reason = meta.get("reason")
+        except DivergenceError as err:
+            log, status, reason = err.log, "diverged", err.reason
+            meta = dict(getattr(log, "meta", None) or {})
+            meta.setdefault("stop_step", err.step)
+        wall = time.perf_counter() - t0
+        metrics: dict[str, Any] = {}
+        metrics_error = None
+        if log is not None and job.metrics_fn is not None:
+            try:
+                metrics = {k: float(v) for k, v in dict(job.metrics_fn(log)).items()}
+            except Exception as err:  # a diverged log has non-finite samples: no metrics
+                metrics_error = f"{type(err).__name__}: {err}"
+        record = {**base, "status": status, "reason": reason, "metrics": metrics, "metrics_error": metrics_error, "wall_s": wall,
+                  "steps": meta.get("steps"), "stop_step": meta.get("stop_step")}
+        return store.write_trial(req.id, log, record)
+    except Exception as err:
+        record = {
+            **base,
+            "status": "error",
+            "reason": f"{type(err).__name__}: {err}",
+            "traceback": traceback.format_exc(),
+            "wall_s": time.perf_counter() - t0,
+        }
+        store.write_error(req.id, record)
+        return record
+
+
+@dataclass
+class RunSummary:
+    """What a run did.  ``errors`` holds the records of trials that raised (to be retried)."""
+
+    total: int
+    already_done: int
+    ran: int = 0
+    ok: int = 0
+    diverged: int = 0
+    errors: list[dict[str, Any]] = field(default_factory=list)
+    wall_s: float = 0.0
+
+    @property
+    def finished(self) -> int:
+        return self.already_done + self.ok + self.diverged
+
+    @property
+    def complete(self) -> bool:
+        return self.finished == self.total
+
+    def trials_per_minute(self) -> float:
+        return 60.0 * self.ran / self.wall_s if self.wall_s > 0 else float("nan")
+
+    def line(self) -> str:
+        parts = [f"{self.finished}/{self.total} trials finished"]
+        if self.already_done:
+            parts.append(f"{self.already_done} from earlier runs")
+        parts.append(f"{self.ran} run now in {self.wall_s:.1f} s")
+        if self.diverged:
+            parts.append(f"{self.diverged} diverged")
+        if self.errors:
+            parts.append(f"{len(self.errors)} FAILED (rerun to retry; see trials/*.error.json)")
+        return ", ".join(parts)
+
+
+def run_trials(
+    requests: Sequence[TrialRequest],
+    store: ResultsStore,
+    trial_fn: Callable[[TrialRequest], Any] = simulate,
+    *,
+    executor: Executor | None = None,
+    metrics_fn: Callable[[Any], dict] | None = analysis_metrics,
+    progress: bool = True,
+    desc: str = "trials",
+) -> RunSummary:
+    """Run every request whose trial is not finished in ``store``; never reruns a finished one.
+
+    Args:
+        requests: the whole trial list (finished ones are skipped).
+        store: where each trial is written as soon as it finishes.
+        trial_fn: ``trial_fn(request) -> log`` (picklable for a process pool).
+        executor: default :class:`LocalPoolExecutor` over every usable core.
+        metrics_fn: ``log -> {name: value}`` computed in the worker (``None``: no metrics).
+        progress: show a tqdm bar on stderr (trials done / total, ETA).
+
+    Returns:
+        :class:`RunSummary`.  ``metrics.parquet``/``.csv`` are rewritten from every finished
+        trial, also when the run is interrupted (KeyboardInterrupt propagates afterwards).
+    """
+    return run_batches([(store, requests)], trial_fn, executor=executor, metrics_fn=metrics_fn, progress=progress, desc=desc)[0]
+
+
+def run_batches(
+    batches: Sequence[tuple[ResultsStore, Sequence[TrialRequest]]],
+    trial_fn: Callable[[TrialRequest], Any] = simulate,
+    *,
+    executor: Executor | None = None,
+    metrics_fn: Callable[[Any], dict] | None = analysis_metrics,
+    progress: bool = True,
+    desc: str = "trials",
+) -> list[RunSummary]:
+    """:func:`run_trials` for several stores at once, through one executor and one progress
+    bar (so the wrench trials and the campaign keep every core busy).  One summary per batch."""
+    from tqdm.auto import tqdm
+
+    executor = make_executor(None) if executor is None else executor
+    with contextlib.ExitStack() as stack:
+        summaries: list[RunSummary] = []
+        jobs: list[_Job] = []
+        owner: dict[str, RunSummary] = {}
+        for store, requests in batches:
+            ids = [r.id for r in requests]
+            if len(set(ids)) != len(ids):
+                raise ConfigError("trial ids are not unique")  # internal invariant of the trial builders
+            stack.enter_context(store.lock())
+            store.clean_temp()
+            done = store.done_ids()
+            pending = [r for r in requests if r.id not in done]
+            summary = RunSummary(total=len(requests), already_done=len(requests) - len(pending))
+            summaries.append(summary)
+            for r in pending:
+                jobs.append(_Job(r, str(store.root), trial_fn, metrics_fn))
+                owner[f"{store.root}::{r.id}"] = summary
+        total = sum(s.total for s in summaries)
+        bar = tqdm(
+            total=total,
+            initial=sum(s.already_done for s in summaries),
+            desc=desc,
+            unit="trial",
+            disable=not progress,
+            dynamic_ncols=True,
+        )
+        counts = {"ok": 0, "diverged": 0, "failed": 0}
+        t0 = time.perf_counter()
+        try:
+            for job, record in executor.run(execute_trial, jobs):
+                summary = owner[f"{job.store_root}::{job.request.id}"]
+                summary.ran += 1
+                status = record.get("status")
+                if status == "error":
+                    summary.errors.append(record)
+                    counts["failed"] += 1
+                elif status == "diverged":
+                    summary.diverged += 1
+                    counts["diverged"] += 1
+                else:
+                    summary.ok += 1
+                    counts["ok"] += 1
+                bar.update(1)
+                bar.set_postfix(counts, refresh=False)
+        finally:
+            wall = time.perf_counter() - t0
+            for s in summaries:
+                s.wall_s = wall
+            bar.close()
+            for store, _ in batches:
+                store.write_metrics()
+    return summaries
+
+
+# --------------------------------------------------------------------------------------------
+# the campaign as a whole
+
+
+def open_campaign_store(cfg: ExperimentConfig, out: str | Path, pairs: Sequence[Pair] | None = None) -> ResultsStore:
+    """Create or reopen the campaign's results directory (refused if its config differs)."""
+    pairs = campaign_pairs(cfg) if pairs is None else pairs
+    requests = campaign_requests(cfg, pairs)
+    store = ResultsStore.open(
+        out,
+        experiment="campaign",
+        config=cfg.to_dict(),
+        config_key=cfg.section(*CAMPAIGN_SECTIONS),
+        trial_ids=[r.id for r in requests],
+        seeds={"root": cfg.seed, "noise": {p.label: p.noise_seed for p in pairs}},
+        config_toml=cfg.to_toml(),
+        extra={
+            "pairs": [p.to_dict() for p in pairs],
+            "sampling": (
+                f"q_d ~ N(q0, {cfg.campaign.sigma}^2 I7) per start (sigma read as a standard deviation "
+                "in rad per joint), redrawn whole while any joint is outside the joint limits"
+            ),
+        },
+    )
+    if not (store.root / "pairs.csv").exists():
+        _write_pairs_csv(store.root / "pairs.csv", pairs)
+    return store
+
+
+def _write_pairs_csv(path: Path, pairs: Sequence[Pair]) -> None:
+    import pandas as pd
+
+    rows = []
+    for p in pairs:
+        row = {"pair": p.index, "label": p.label, "start": p.start, "k": p.k, "draws": p.draws, "noise_seed": p.noise_seed}
+        row.update({f"q0_{i + 1}": v for i, v in enumerate(p.q0)})
+        row.update({f"qd_{i + 1}": v for i, v in enumerate(p.q_d)})
+        rows.append(row)
+    df = pd.DataFrame(rows)
+    atomic_write(path, lambda tmp: df.to_csv(tmp, index=False))
+
+
+def run_campaign(
+    cfg: ExperimentConfig,
+    out: str | Path,
+    *,
+    trial_fn: Callable[[TrialRequest], Any] = simulate,
+    executor: Executor | None = None,
+    metrics_fn: Callable[[Any], dict] | None = analysis_metrics,
+    progress: bool = True,
+) -> tuple[ResultsStore, RunSummary]:
+    """Run (or resume) the free-motion campaign into ``out``."""
+    pairs = campaign_pairs(cfg)
+    store = open_campaign_store(cfg, out, pairs)
+    summary = run_trials(
+        campaign_requests(cfg, pairs), store, trial_fn, executor=executor, metrics_fn=metrics_fn, progress=progress, desc="campaign"
+    )
+    return store, summary
+
+
+__all__ = [
+    "CAMPAIGN_SECTIONS",
+    "Pair",
+    "RunSummary",
+    "analysis_metrics",
+    "campaign_pairs",
+    "campaign_requests",
+    "execute_trial",
+    "open_campaign_store",
+    "run_batches",
+    "run_campaign",
+    "run_trials",
+]

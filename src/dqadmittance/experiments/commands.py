@@ -1,0 +1,181 @@
+"""Commands of the experiment layer: ``reproduce``, ``wrench``, ``campaign``, ``report``, ``config``.
+
+``cli.py`` calls :func:`register` with its sub-parser collection.  Every long command shows a
+progress bar (trials done, ETA) on stderr; ``--no-progress`` turns it off.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import sys
+from pathlib import Path
+
+from ..errors import ConfigError
+
+DEFAULT_OUT = "results"
+
+
+def _add_config_options(p: argparse.ArgumentParser, *, trials: bool, duration: str | None) -> None:
+    p.add_argument("--config", metavar="FILE", help="TOML configuration (defaults: the paper's values; see `dqadmittance config`)")
+    p.add_argument("--quick", action="store_true", help="a few short trials (CI / smoke test); the statistics mean nothing")
+    if trials:
+        p.add_argument("--trials-per-start", type=int, metavar="N", help="desired configurations per q0 (paper: 10, i.e. 30 pairs)")
+    if duration:
+        p.add_argument("--duration", type=float, metavar="T", help=duration)
+    p.add_argument(
+        "--set", action="append", default=[], metavar="KEY=VALUE",
+        help="override one configuration key, e.g. --set campaign.sigma=0.3 (repeatable; wins over everything)",
+    )
+
+
+def _add_run_options(p: argparse.ArgumentParser, default_out: str) -> None:
+    p.add_argument(
+        "--out", metavar="DIR",
+        help=f"results directory (default {default_out}; with --quick results/quick/...); an existing one is resumed",
+    )
+    p.set_defaults(default_out=default_out)
+    p.add_argument("--jobs", "-j", type=int, metavar="J", help="parallel trials (default: every usable core; 1 = in this process)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def _out(args: argparse.Namespace) -> Path:
+    if args.out:
+        return Path(args.out)
+    if not args.quick:
+        return Path(args.default_out)
+    parts = Path(args.default_out).parts  # results → results/quick, results/wrench → results/quick/wrench
+    return Path(parts[0], "quick", *parts[1:])
+
+
+def _config_from_args(args: argparse.Namespace, duration_key: str | None):
+    from .config import load_config, parse_assignment
+
+    overrides: dict = {}
+    if getattr(args, "trials_per_start", None) is not None:
+        overrides["campaign.trials_per_start"] = args.trials_per_start
+    if duration_key and getattr(args, "duration", None) is not None:
+        overrides[duration_key] = args.duration
+    for text in args.set:
+        key, value = parse_assignment(text)
+        overrides[key] = value
+    return load_config(args.config, overrides, quick=args.quick)
+
+
+@contextlib.contextmanager
+def _resume_hint(out: Path):
+    """On Ctrl-C, say that the finished trials are kept and how to resume."""
+    try:
+        yield
+    except KeyboardInterrupt:
+        print(
+            f"interrupted: every finished trial is stored in {out}; run the same command again to resume",
+            file=sys.stderr,
+        )
+        raise
+
+
+def _print_summary(name: str, summary) -> None:
+    print(f"{name}: {summary.line()}")
+    for err in summary.errors[:5]:
+        print(f"  FAILED {err['id']}: {err['reason']}")
+
+
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from .pipeline import reproduce
+
+    cfg = _config_from_args(args, "campaign.duration")
+    out = _out(args)
+    print(f"reproducing Section 5 into {out.resolve()} "
+          f"({len(cfg.wrench.controllers)} wrench trials, "
+          f"{len(cfg.campaign.q0) * cfg.campaign.trials_per_start * len(cfg.campaign.controllers)} campaign trials)")
+    with _resume_hint(out):
+        result = reproduce(cfg, out, jobs=args.jobs, progress=not args.no_progress)
+    for name, summary in result.summaries.items():
+        _print_summary(name, summary)
+    print(f"done in {result.wall_s:.1f} s")
+    print(f"report: {result.report.resolve()}")
+    if not result.complete:
+        print("some trials failed: run the same command again to retry them", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _cmd_experiment(args: argparse.Namespace, which: str) -> int:
+    from .campaign import run_campaign
+    from .executors import make_executor
+    from .pipeline import check_plant_for_wrench
+    from .wrench import run_wrench
+
+    cfg = _config_from_args(args, f"{which}.duration")
+    out = _out(args)
+    executor = make_executor(args.jobs)
+    with _resume_hint(out):
+        if which == "wrench":
+            check_plant_for_wrench(cfg)
+            store, summary = run_wrench(cfg, out, executor=executor, progress=not args.no_progress)
+        else:
+            store, summary = run_campaign(cfg, out, executor=executor, progress=not args.no_progress)
+    _print_summary(which, summary)
+    print(f"results: {store.root.resolve()}  (analyse with: dqadmittance report {store.root})")
+    return 0 if summary.complete else 1
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from .pipeline import REPORT_DIR, analyse
+
+    results = Path(args.dir)
+    if not results.exists():
+        raise ConfigError(f"results directory {str(results)!r} does not exist")
+    path = analyse(results, Path(args.out) if args.out else results / REPORT_DIR)
+    print(f"report: {path.resolve()}")
+    return 0
+
+
+def _cmd_config(args: argparse.Namespace) -> int:
+    cfg = _config_from_args(args, None)
+    text = cfg.to_toml()
+    if args.write:
+        from .store import atomic_write_text
+
+        atomic_write_text(args.write, text)
+        print(f"configuration written to {args.write}")
+    else:
+        sys.stdout.write(text)
+    return 0
+
+
+def register(subparsers) -> None:
+    """Add ``reproduce``, ``wrench``, ``campaign``, ``report`` and ``config`` to ``subparsers``."""
+    p = subparsers.add_parser(
+        "reproduce",
+        help="run every experiment of Section 5 (wrench + 30-pair campaign), the statistics, figures and the report",
+        description="Runs the wrench experiment and the free-motion campaign (resuming an interrupted run in the "
+        "same --out), then Tables 1-4, Figs. 5-10 and an HTML report; prints where the report is.",
+    )
+    _add_config_options(p, trials=True, duration="campaign trial length T [s] (paper: 75)")
+    _add_run_options(p, DEFAULT_OUT)
+    p.set_defaults(func=_cmd_reproduce)
+
+    p = subparsers.add_parser("wrench", help="run the experiment with an external wrench (Section 5.2)")
+    _add_config_options(p, trials=False, duration="trial length [s] (default 50; the payload goes at 35 s)")
+    _add_run_options(p, f"{DEFAULT_OUT}/wrench")
+    p.set_defaults(func=lambda a: _cmd_experiment(a, "wrench"))
+
+    p = subparsers.add_parser("campaign", help="run the free-motion campaign (Section 5.3), resumable")
+    _add_config_options(p, trials=True, duration="trial length T [s] (paper: 75)")
+    _add_run_options(p, f"{DEFAULT_OUT}/campaign")
+    p.set_defaults(func=lambda a: _cmd_experiment(a, "campaign"))
+
+    p = subparsers.add_parser("report", help="tables, figures and the HTML report from a results directory")
+    p.add_argument("dir", metavar="DIR", help="a reproduce --out directory, or one wrench/campaign results directory")
+    p.add_argument("--out", metavar="DIR", help="where to write the report (default DIR/report)")
+    p.set_defaults(func=_cmd_report)
+
+    p = subparsers.add_parser("config", help="print the resolved experiment configuration as TOML")
+    _add_config_options(p, trials=True, duration=None)
+    p.add_argument("--write", metavar="FILE", help="write it to FILE instead of printing it")
+    p.set_defaults(func=_cmd_config)
+
+
+__all__ = ["register"]

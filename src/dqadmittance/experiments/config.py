@@ -1,0 +1,522 @@
+"""Experiment configuration: TOML in, validated frozen dataclasses out, the paper's values as defaults.
+
+Resolution order (later wins)::
+
+    defaults (the paper, Section 5)  →  TOML file  →  quick preset (``quick=True``)  →  overrides
+
+Every key is checked: an unknown key, a value of the wrong type or out of range raises
+:class:`~dqadmittance.errors.ConfigError` whose message names the dotted key (``campaign.sigma``)
+and what is allowed.  ``ExperimentConfig.to_dict()`` is the full resolved configuration
+(JSON-able, stored in every results manifest) and ``to_toml()`` writes a file that
+:func:`load_config` reads back to an equal configuration.
+
+Readings and choices that the paper leaves open (each also documented on its field):
+
+* ``tac.Lambda`` (Λ of eq. 26) is not given in the paper; default ``10 I₇``: with ``L = 0.1``
+  an estimate outside its sub-interval moves towards it at ``L λ = 1 kg m²/s``, i.e. it reaches
+  intervals spread over the ~0.3–2.3 kg m² eigenvalue range of the LWR4+ M within ~2 s, and
+  the chattering step at the boundary is ``L λ Ts = 0.005 kg m²``.
+* ``campaign.sigma``: ``N(q0, 0.5)`` is read as a standard deviation of 0.5 rad per joint,
+  independent joints; draws outside the joint limits are rejected and redrawn (whole vector).
+* ``campaign.q0``: the paper does not list its three initial configurations.  Ours are chosen
+  reachable (effector 0.45–0.48 m above the base plane), well separated (base angle 0, +1.2,
+  −1.3 rad; effector positions ~0.9 m apart) and away from the LWR4+ singularities
+  (q2 = 0, q4 = 0, q6 = 0: every one of q2, q4, q6 is at least 0.6 rad from 0) and at least
+  0.79 rad (1.6 σ) inside the joint limits (±2.09 rad for joints 2, 4, 6), so that fewer than ~6 % of the
+  N(q0, 0.5²) draws are rejected.
+* ``wrench.duration``: the paper's Figs. 5–8 show the payload removed at 35 s and the return to
+  x_d afterwards; 50 s leaves 15 s for the return.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import re
+import tomllib
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any, Mapping
+
+from ..errors import ConfigError
+
+CONTROLLERS = ("tidfl", "tpid", "tac")
+PLANTS = ("mujoco", "ideal")
+N_JOINTS = 7
+
+# --------------------------------------------------------------------------------------------
+# field specification helpers
+
+
+def _spec(default=None, *, default_factory=None, kind: str, doc: str, **checks):
+    """A dataclass field with its validation spec in the metadata.
+
+    kind: ``float`` | ``int`` | ``bool`` | ``str`` | ``vec`` (floats; ``length``) |
+    ``vecs`` (list of float vectors; ``length`` each, ``min_items``) | ``names`` (list of str,
+    ``choices``, unique, non-empty).
+    checks: ``lo``/``hi`` (inclusive), ``gt``/``lt`` (exclusive), ``choices``, ``length``,
+    ``min_items``, ``max_items``.
+    """
+    meta = {"kind": kind, "doc": doc, **checks}
+    if default_factory is not None:
+        return field(default_factory=default_factory, metadata=meta)
+    return field(default=default, metadata=meta)
+
+
+def _range_text(meta: Mapping[str, Any]) -> str:
+    parts = []
+    if "gt" in meta:
+        parts.append(f"> {meta['gt']}")
+    if "lo" in meta:
+        parts.append(f">= {meta['lo']}")
+    if "lt" in meta:
+        parts.append(f"< {meta['lt']}")
+    if "hi" in meta:
+        parts.append(f"<= {meta['hi']}")
+    return " and ".join(parts)
+
+
+def _check_number(key: str, value: float, meta: Mapping[str, Any]) -> None:
+    ok = math.isfinite(value)
+    if "gt" in meta and not value > meta["gt"]:
+        ok = False
+    if "lo" in meta and not value >= meta["lo"]:
+        ok = False
+    if "lt" in meta and not value < meta["lt"]:
+        ok = False
+    if "hi" in meta and not value <= meta["hi"]:
+        ok = False
+    if not ok:
+        allowed = _range_text(meta) or "finite"
+        raise ConfigError(f"{key} = {value!r} is out of range; allowed: a finite number {allowed}")
+
+
+def _as_float(key: str, value: Any, meta: Mapping[str, Any], what: str = "a number") -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(f"{key} has the wrong type ({type(value).__name__}: {value!r}); allowed: {what}")
+    value = float(value)
+    _check_number(key, value, meta)
+    return value
+
+
+def _coerce(key: str, value: Any, meta: Mapping[str, Any]) -> Any:
+    kind = meta["kind"]
+    if kind == "float":
+        return _as_float(key, value, meta)
+    if kind == "int":
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{key} has the wrong type ({type(value).__name__}: {value!r}); allowed: an integer")
+        _check_number(key, float(value), meta)
+        return int(value)
+    if kind == "bool":
+        if not isinstance(value, bool):
+            raise ConfigError(f"{key} has the wrong type ({type(value).__name__}: {value!r}); allowed: true or false")
+        return value
+    if kind == "str":
+        if not isinstance(value, str):
+            raise ConfigError(f"{key} has the wrong type ({type(value).__name__}: {value!r}); allowed: a string")
+        if "choices" in meta and value not in meta["choices"]:
+            raise ConfigError(f"{key} = {value!r} is not allowed; allowed: {', '.join(map(repr, meta['choices']))}")
+        if not value:
+            raise ConfigError(f"{key} is empty; allowed: a non-empty string")
+        return value
+    if kind == "vec":
+        return _coerce_vec(key, value, meta)
+    if kind == "vecs":
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"{key} has the wrong type ({type(value).__name__}); allowed: a list of {meta['length']}-vectors")
+        lo_n, hi_n = meta.get("min_items", 1), meta.get("max_items", 10**6)
+        if not lo_n <= len(value) <= hi_n:
+            raise ConfigError(f"{key} has {len(value)} entries; allowed: {lo_n} to {hi_n} {meta['length']}-vectors")
+        return tuple(_coerce_vec(f"{key}[{i}]", v, meta) for i, v in enumerate(value))
+    if kind == "names":
+        if not isinstance(value, (list, tuple)) or not all(isinstance(v, str) for v in value):
+            raise ConfigError(f"{key} has the wrong type ({value!r}); allowed: a list of names from {', '.join(meta['choices'])}")
+        bad = [v for v in value if v not in meta["choices"]]
+        if bad or not value or len(set(value)) != len(value):
+            raise ConfigError(
+                f"{key} = {list(value)!r} is not allowed; allowed: a non-empty list of distinct names from "
+                f"{', '.join(meta['choices'])}"
+            )
+        return tuple(value)
+    raise AssertionError(kind)  # internal: unknown spec kind
+
+
+def _coerce_vec(key: str, value: Any, meta: Mapping[str, Any]) -> tuple[float, ...]:
+    n = meta["length"]
+    if not isinstance(value, (list, tuple)):
+        raise ConfigError(f"{key} has the wrong type ({type(value).__name__}: {value!r}); allowed: a list of {n} numbers")
+    if len(value) != n:
+        raise ConfigError(f"{key} has {len(value)} entries; allowed: a list of exactly {n} numbers")
+    return tuple(_as_float(f"{key}[{i}]", v, meta, what="a number") for i, v in enumerate(value))
+
+
+# --------------------------------------------------------------------------------------------
+# the sections
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """The testbed shared by both experiments."""
+
+    Ts: float = _spec(0.005, kind="float", gt=0.0, hi=0.1, doc="control period [s] (paper: 5 ms)")
+    plant: str = _spec("mujoco", kind="str", choices=PLANTS, doc="plant: mujoco (the testbed) or ideal (exact model)")
+    preset: str = _spec("lwr4", kind="str", doc="testbed preset name (dqadmittance.sim.testbed)")
+
+
+@dataclass(frozen=True)
+class AdmittanceConfig:
+    """Outer loop (eq. 18); each value multiplies I6."""
+
+    M_d: float = _spec(1.5, kind="float", gt=0.0, doc="apparent inertia M_d = value * I6")
+    B_d: float = _spec(300.0, kind="float", gt=0.0, doc="apparent damping B_d = value * I6")
+    K_d: float = _spec(100.0, kind="float", gt=0.0, doc="apparent stiffness K_d = value * I6")
+
+
+@dataclass(frozen=True)
+class GainsConfig:
+    """Joint-space gains of the inner loops (Section 5.1), mapped to task space every step."""
+
+    K_Pq: float = _spec(25.0, kind="float", gt=0.0, doc="K_Pq = value * I7")
+    K_Dq: float = _spec(10.0, kind="float", gt=0.0, doc="K_Dq = value * I7")
+    K_Iq: float = _spec(10.0, kind="float", lo=0.0, doc="K_Iq = value * I7")
+    integral_limit: tuple[float, ...] = _spec(
+        default_factory=lambda: (1.0, 1.0, 1.0, 1.0, 0.06, 0.06, 0.06, 0.06),
+        kind="vec", length=8, gt=0.0,
+        doc="saturation of the integral of vec8(x - x_c), per coefficient: [-limit, +limit]",
+    )
+    null_space_damping: float = _spec(
+        0.0, kind="float", lo=0.0, doc="optional joint damping projected on the null space of J [N m s/rad]; 0 = the paper"
+    )
+
+
+@dataclass(frozen=True)
+class TacConfig:
+    """TAC parameters (eqs. 24-26)."""
+
+    alpha: float = _spec(0.5, kind="float", gt=0.0, doc="reference-velocity gain alpha")
+    L: float = _spec(0.1, kind="float", gt=0.0, doc="adaptation gain L = value * I7")
+    a_hat0: tuple[float, ...] = _spec(
+        default_factory=lambda: (0.1, 0.05, 0.04, 0.03, 0.02, 0.02, 0.02),
+        kind="vec", length=N_JOINTS, lo=0.0, doc="initial estimates a_hat(0) [kg m^2]",
+    )
+    Lambda: tuple[float, ...] = _spec(
+        default_factory=lambda: (10.0,) * N_JOINTS,
+        kind="vec", length=N_JOINTS, gt=0.0,
+        doc="diagonal of Lambda (eq. 26; not given in the paper, our choice: 10 I7)",
+    )
+    projection: str = _spec(
+        "fig3", kind="str", choices=("fig3", "eq26"),
+        doc="projection flag of eq. 26: fig3 (Fig. 3's reading, default) or eq26 (the text as printed)",
+    )
+
+
+@dataclass(frozen=True)
+class WrenchConfig:
+    """Experiment with an external wrench (Section 5.2)."""
+
+    q0: tuple[float, ...] = _spec(
+        default_factory=lambda: (0.0, 0.5, math.pi / 2, -math.pi / 2, 0.0, 0.0, 0.0),
+        kind="vec", length=N_JOINTS, doc="initial configuration q(0) [rad]; x_c(0) = x_d(0) = x(0)",
+    )
+    payload_mass: float = _spec(0.44, kind="float", lo=0.0, hi=20.0, doc="mass of the object on the effector [kg]")
+    attach_time: float = _spec(0.0, kind="float", lo=0.0, doc="time the object is placed [s] (paper: at the start)")
+    remove_time: float = _spec(35.0, kind="float", gt=0.0, doc="time the object is removed [s]")
+    duration: float = _spec(50.0, kind="float", gt=0.0, hi=3600.0, doc="trial length [s]")
+    controllers: tuple[str, ...] = _spec(default_factory=lambda: CONTROLLERS, kind="names", choices=CONTROLLERS, doc="inner loops to run")
+
+
+@dataclass(frozen=True)
+class CampaignConfig:
+    """Free-motion campaign (Section 5.3)."""
+
+    q0: tuple[tuple[float, ...], ...] = _spec(
+        default_factory=lambda: (
+            (0.0, 0.6, 0.0, -1.2, 0.0, 0.9, 0.0),
+            (1.2, -0.6, 0.6, 1.3, -0.6, -1.0, 0.6),
+            (-1.3, -0.7, -0.5, 1.2, 0.6, -1.1, -0.5),
+        ),
+        kind="vecs", length=N_JOINTS, min_items=1, max_items=100,
+        doc="initial configurations q0 [rad] (not listed in the paper: our choice, see module doc)",
+    )
+    trials_per_start: int = _spec(10, kind="int", lo=1, hi=10000, doc="desired configurations drawn per q0")
+    sigma: float = _spec(0.5, kind="float", gt=0.0, hi=3.0, doc="standard deviation per joint of q_d ~ N(q0, sigma^2) [rad]")
+    max_redraws: int = _spec(10000, kind="int", lo=1, doc="draws allowed per q_d before giving up (joint-limit rejection)")
+    duration: float = _spec(75.0, kind="float", gt=0.0, hi=3600.0, doc="trial length T [s]")
+    controllers: tuple[str, ...] = _spec(default_factory=lambda: CONTROLLERS, kind="names", choices=CONTROLLERS, doc="inner loops to compare")
+
+
+@dataclass(frozen=True)
+class ExperimentConfig:
+    """The whole resolved configuration of a reproduction."""
+
+    seed: int = _spec(2023, kind="int", lo=0, hi=2**63 - 1, doc="root seed: q_d draws and every trial's noise seed")
+    quick: bool = _spec(False, kind="bool", doc="informational: true when made by the quick preset (few short trials)")
+    sim: SimConfig = field(default_factory=SimConfig)
+    admittance: AdmittanceConfig = field(default_factory=AdmittanceConfig)
+    gains: GainsConfig = field(default_factory=GainsConfig)
+    tac: TacConfig = field(default_factory=TacConfig)
+    wrench: WrenchConfig = field(default_factory=WrenchConfig)
+    campaign: CampaignConfig = field(default_factory=CampaignConfig)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The full resolved configuration as plain JSON-able data (tuples become lists)."""
+        return _plain(dataclasses.asdict(self))
+
+    def to_toml(self) -> str:
+        """TOML text that :func:`load_config` reads back to an equal configuration."""
+        return to_toml(self)
+
+    def section(self, *names: str) -> dict[str, Any]:
+        """``to_dict()`` restricted to the top-level keys ``names`` (for store comparisons)."""
+        full = self.to_dict()
+        return {k: full[k] for k in names}
+
+
+# --------------------------------------------------------------------------------------------
+# building and checking
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    return value
+
+
+_SECTIONS: dict[str, type] = {
+    "sim": SimConfig,
+    "admittance": AdmittanceConfig,
+    "gains": GainsConfig,
+    "tac": TacConfig,
+    "wrench": WrenchConfig,
+    "campaign": CampaignConfig,
+}
+
+
+def _build(cls: type, data: Mapping[str, Any], prefix: str) -> Any:
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"{prefix.rstrip('.') or 'configuration'} must be a table of keys, not {type(data).__name__}")
+    known = {f.name: f for f in fields(cls)}
+    for key in data:
+        if key not in known:
+            raise ConfigError(f"unknown key {prefix}{key}; allowed keys{' in [' + prefix.rstrip('.') + ']' if prefix else ''}: {', '.join(known)}")
+    kwargs = {}
+    for name, f in known.items():
+        if name not in data:
+            continue
+        if cls is ExperimentConfig and name in _SECTIONS:
+            kwargs[name] = _build(_SECTIONS[name], data[name], f"{prefix}{name}.")
+        else:
+            kwargs[name] = _coerce(f"{prefix}{name}", data[name], f.metadata)
+    return cls(**kwargs)
+
+
+def _joint_limits():
+    from ..robots.params import load_lwr4_params
+
+    params = load_lwr4_params()
+    return params.q_min, params.q_max
+
+
+def _check_cross(cfg: ExperimentConfig) -> None:
+    """Checks that involve more than one key or the robot's joint limits."""
+    q_min, q_max = _joint_limits()
+
+    def within(key: str, q) -> None:
+        for i, (v, lo, hi) in enumerate(zip(q, q_min, q_max)):
+            if not lo <= v <= hi:
+                raise ConfigError(f"{key}[{i}] = {v!r} is outside the joint limits; allowed: [{lo:.4f}, {hi:.4f}] rad")
+
+    try:
+        from ..sim.testbed import PRESETS
+    except ImportError:  # the simulation layer is optional here; the trial checks the name then
+        PRESETS = None
+    if PRESETS is not None and cfg.sim.preset not in PRESETS:
+        raise ConfigError(f"sim.preset = {cfg.sim.preset!r} is not a testbed preset; allowed: {', '.join(map(repr, PRESETS))}")
+    within("wrench.q0", cfg.wrench.q0)
+    for k, q in enumerate(cfg.campaign.q0):
+        within(f"campaign.q0[{k}]", q)
+    w = cfg.wrench
+    if not w.remove_time > w.attach_time:
+        raise ConfigError(f"wrench.remove_time = {w.remove_time!r} must be after wrench.attach_time = {w.attach_time!r}")
+    if w.attach_time >= w.duration:
+        raise ConfigError(f"wrench.attach_time = {w.attach_time!r} must be before wrench.duration = {w.duration!r}")
+    for key, value in (("wrench.duration", w.duration), ("campaign.duration", cfg.campaign.duration)):
+        if value < cfg.sim.Ts:
+            raise ConfigError(f"{key} = {value!r} is shorter than one control period; allowed: >= sim.Ts = {cfg.sim.Ts!r}")
+
+
+def from_dict(data: Mapping[str, Any]) -> ExperimentConfig:
+    """Validate a nested mapping (as read from TOML) into an :class:`ExperimentConfig`."""
+    cfg = _build(ExperimentConfig, data, "")
+    _check_cross(cfg)
+    return cfg
+
+
+QUICK_PRESET: dict[str, Any] = {
+    "quick": True,
+    "wrench.duration": 2.0,
+    "wrench.remove_time": 1.0,
+    "campaign.trials_per_start": 2,
+    "campaign.duration": 2.0,
+}
+"""What ``quick=True`` changes: a few short trials, for CI (3 wrench + 18 campaign trials)."""
+
+
+def _set_dotted(data: dict, key: str, value: Any) -> None:
+    parts = key.split(".")
+    node = data
+    for i, part in enumerate(parts[:-1]):
+        child = node.setdefault(part, {})
+        if not isinstance(child, dict):
+            raise ConfigError(f"override {key!r}: {'.'.join(parts[: i + 1])} is a value, not a table")
+        node = child
+    node[parts[-1]] = value
+
+
+def _merge(data: dict, overrides: Mapping[str, Any], prefix: str = "") -> None:
+    for key, value in overrides.items():
+        if isinstance(value, Mapping):
+            _merge(data, value, f"{prefix}{key}.")
+        else:
+            _set_dotted(data, f"{prefix}{key}", value)
+
+
+def read_toml(path: str | Path) -> dict[str, Any]:
+    """Parse a TOML file; syntax errors become :class:`ConfigError` naming the file."""
+    path = Path(path)
+    try:
+        with path.open("rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError as err:
+        raise ConfigError(f"configuration file {str(path)!r} does not exist") from err
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(f"configuration file {str(path)!r} is not valid TOML: {err}") from err
+
+
+def load_config(
+    path: str | Path | None = None,
+    overrides: Mapping[str, Any] | None = None,
+    *,
+    quick: bool = False,
+) -> ExperimentConfig:
+    """Resolve the configuration: defaults → TOML file ``path`` → quick preset → ``overrides``.
+
+    Args:
+        path: a TOML file, or ``None`` for the paper's defaults.
+        overrides: values that win over the file, as dotted keys (``{"campaign.duration": 5.0}``)
+            and/or nested tables (``{"campaign": {"duration": 5.0}}``).
+        quick: apply :data:`QUICK_PRESET` (few short trials) before the overrides.
+
+    Raises:
+        ConfigError: unknown key, wrong type, out-of-range value (the message names the dotted
+            key and what is allowed), or an unreadable file.
+    """
+    data: dict[str, Any] = {}
+    if path is not None:
+        _merge(data, read_toml(path))
+    if quick:
+        _merge(data, QUICK_PRESET)
+    if overrides:
+        _merge(data, overrides)
+    return from_dict(data)
+
+
+def parse_assignment(text: str) -> tuple[str, Any]:
+    """``"campaign.duration=10"`` → ``("campaign.duration", 10)``; the value is read as TOML
+    (numbers, booleans, lists, quoted strings) and otherwise taken as a bare string."""
+    if "=" not in text:
+        raise ConfigError(f"--set {text!r}: expected KEY=VALUE, e.g. campaign.duration=10")
+    key, raw = (s.strip() for s in text.split("=", 1))
+    if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*", key):
+        raise ConfigError(f"--set {text!r}: {key!r} is not a dotted key such as campaign.duration")
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw
+    return key, value
+
+
+# --------------------------------------------------------------------------------------------
+# a tiny TOML writer (enough for this configuration: scalars, strings, nested lists, tables)
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        if math.isnan(value):
+            return "nan"
+        if math.isinf(value):
+            return "inf" if value > 0 else "-inf"
+        text = repr(value)
+        return text if any(c in text for c in ".eE") else text + ".0"
+    if isinstance(value, str):
+        return json.dumps(value)  # a TOML basic string: JSON escapes are valid TOML escapes
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    raise TypeError(f"cannot write {type(value).__name__} as TOML")
+
+
+def _dumps_table(obj: Any, name: str | None, out: list[str]) -> None:
+    scalars = [f for f in fields(obj) if not dataclasses.is_dataclass(getattr(obj, f.name))]
+    tables = [f for f in fields(obj) if dataclasses.is_dataclass(getattr(obj, f.name))]
+    if name is not None:
+        out.append("")
+        doc = (type(obj).__doc__ or "").strip().splitlines()[0]
+        out.append(f"# {doc}")
+        out.append(f"[{name}]")
+    for f in scalars:
+        doc = f.metadata.get("doc")
+        if doc:
+            out.append(f"# {doc}")
+        out.append(f"{f.name} = {_toml_value(getattr(obj, f.name))}")
+    for f in tables:
+        _dumps_table(getattr(obj, f.name), f.name if name is None else f"{name}.{f.name}", out)
+
+
+def to_toml(cfg: ExperimentConfig) -> str:
+    """Write ``cfg`` as TOML, one commented key per line."""
+    out = ["# dqadmittance experiment configuration (resolved); read with dqadmittance --config FILE"]
+    _dumps_table(cfg, None, out)
+    return "\n".join(out) + "\n"
+
+
+def describe_keys() -> list[tuple[str, Any, str]]:
+    """``(dotted key, default, doc)`` for every key (for help texts)."""
+    rows = []
+
+    def walk(obj, prefix):
+        for f in fields(obj):
+            value = getattr(obj, f.name)
+            if dataclasses.is_dataclass(value):
+                walk(value, f"{prefix}{f.name}.")
+            else:
+                rows.append((f"{prefix}{f.name}", _plain(value), f.metadata.get("doc", "")))
+
+    walk(ExperimentConfig(), "")
+    return rows
+
+
+__all__ = [
+    "AdmittanceConfig",
+    "CONTROLLERS",
+    "CampaignConfig",
+    "ExperimentConfig",
+    "GainsConfig",
+    "QUICK_PRESET",
+    "SimConfig",
+    "TacConfig",
+    "WrenchConfig",
+    "describe_keys",
+    "from_dict",
+    "load_config",
+    "parse_assignment",
+    "read_toml",
+    "to_toml",
+]

@@ -1,0 +1,182 @@
+"""The executor seam: how a batch of independent jobs is run.
+
+An :class:`Executor` takes a picklable module-level function and a list of items and yields
+``(item, result)`` as each job completes, in completion order.  ``fn`` must handle its own
+ordinary exceptions (the runner's job function turns them into error records); an exception
+that escapes ``fn`` (KeyboardInterrupt, a worker that died) propagates out of :meth:`run`
+after the executor has stopped every job it started.
+
+Implementations: :class:`SerialExecutor` (in-process, for tests and ``--jobs 1``) and
+:class:`LocalPoolExecutor` (``concurrent.futures.ProcessPoolExecutor`` over the local cores).
+A cluster engine only needs to implement ``run`` the same way.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import signal
+import sys
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from typing import Any, Callable, Iterable, Iterator, Protocol, Sequence, TypeVar
+
+from ..errors import DQAdmittanceError
+
+T = TypeVar("T")
+R = TypeVar("R")
+_END = object()
+
+
+class WorkerDiedError(DQAdmittanceError, RuntimeError):
+    """A worker process died (killed, out of memory, crashed in native code)."""
+
+
+class Executor(Protocol):
+    """Runs ``fn(item)`` for every item; yields ``(item, result)`` as jobs complete."""
+
+    jobs: int
+
+    def run(self, fn: Callable[[T], R], items: Sequence[T]) -> Iterator[tuple[T, R]]: ...
+
+
+class SerialExecutor:
+    """Runs the jobs one after another in this process."""
+
+    jobs = 1
+
+    def run(self, fn: Callable[[T], R], items: Iterable[T]) -> Iterator[tuple[T, R]]:
+        for item in items:
+            yield item, fn(item)
+
+    def __repr__(self) -> str:
+        return "SerialExecutor()"
+
+
+def _ignore_sigint() -> None:  # worker initializer: Ctrl-C is handled by the parent only
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+#: modules a ``forkserver`` imports once, so that every worker forked from it starts warm
+PRELOAD = ("numpy", "dqadmittance.experiments.campaign", "dqadmittance.experiments.sim_adapter", "dqadmittance.sim.trial",
+           "dqadmittance.controllers", "dqadmittance.analysis.metrics")
+
+
+def default_jobs() -> int:
+    """The cores this process may use."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+class LocalPoolExecutor:
+    """A pool of ``jobs`` worker processes on this machine (default: every usable core).
+
+    At most ``jobs`` jobs are in flight.  Workers ignore SIGINT; on KeyboardInterrupt (or any
+    error) in the parent no new job starts, the running ones are allowed to finish (and store
+    their trial), then the exception propagates; a second Ctrl-C while waiting terminates the
+    workers at once (their unfinished trials are simply run again next time).
+
+    Args:
+        jobs: number of worker processes.
+        start_method: ``multiprocessing`` start method.  Default ``"forkserver"`` where the
+            platform has it (workers are forked from a clean server process that has imported
+            :data:`PRELOAD` once: fast to start and safe, unlike forking a parent that runs
+            threads), else the platform's default.  The job function and its arguments must be
+            importable by module name (module-level functions and classes).
+    """
+
+    def __init__(self, jobs: int | None = None, start_method: str | None = None):
+        self.jobs = default_jobs() if jobs is None else int(jobs)
+        if self.jobs < 1:
+            raise DQAdmittanceError(f"jobs must be >= 1, got {jobs}")
+        if start_method is None and "forkserver" in multiprocessing.get_all_start_methods():
+            start_method = "forkserver"
+        self.start_method = start_method
+
+    def __repr__(self) -> str:
+        return f"LocalPoolExecutor(jobs={self.jobs})"
+
+    def run(self, fn: Callable[[T], R], items: Sequence[T]) -> Iterator[tuple[T, R]]:
+        items = list(items)
+        if not items:
+            return
+        ctx = multiprocessing.get_context(self.start_method)
+        if self.start_method == "forkserver":
+            ctx.set_forkserver_preload([m for m in PRELOAD if _importable(m)])
+        pool = ProcessPoolExecutor(max_workers=min(self.jobs, len(items)), mp_context=ctx, initializer=_ignore_sigint)
+        queue = iter(items)
+        in_flight: dict[Any, T] = {}
+        try:
+            for item in queue:  # fill the pool, then keep it full
+                in_flight[pool.submit(fn, item)] = item
+                if len(in_flight) >= self.jobs:
+                    break
+            while in_flight:
+                done, _ = wait(in_flight, return_when=FIRST_COMPLETED)
+                for fut in done:
+                    item = in_flight.pop(fut)
+                    try:
+                        result = fut.result()
+                    except BrokenProcessPool as err:
+                        raise WorkerDiedError(
+                            "a worker process died (killed, out of memory or a crash in native code); "
+                            "the trials already finished are kept — run the command again to resume"
+                        ) from err
+                    nxt = next(queue, _END)
+                    if nxt is not _END:
+                        in_flight[pool.submit(fn, nxt)] = nxt
+                    yield item, result
+        except BaseException:
+            # interrupted (Ctrl-C, an exception from a job, the consumer stopped): start nothing
+            # new, but let the jobs already running finish, so that no finished trial is lost
+            running = [f for f in in_flight if not f.cancel() and not f.done()]
+            if running:
+                print(
+                    f"stopping: waiting for {len(running)} running job(s) to finish and be stored "
+                    "(press Ctrl-C again to abandon them)",
+                    file=sys.stderr,
+                    flush=True,
+                )
+                try:
+                    wait(running)
+                except BaseException:
+                    _stop_pool(pool)
+                    raise
+            pool.shutdown(wait=True, cancel_futures=True)
+            raise
+        pool.shutdown(wait=True)
+
+
+def _importable(module: str) -> bool:
+    import importlib.util
+
+    try:
+        return importlib.util.find_spec(module) is not None
+    except ModuleNotFoundError:
+        return False
+
+
+def _stop_pool(pool: ProcessPoolExecutor) -> None:
+    """Cancel pending jobs and terminate the workers now (their running trials are lost,
+    which is safe: a trial only counts once its record has been written atomically)."""
+    processes = list(getattr(pool, "_processes", {}).values() or [])
+    pool.shutdown(wait=False, cancel_futures=True)
+    for proc in processes:
+        if proc.is_alive():
+            proc.terminate()
+    for proc in processes:
+        proc.join(timeout=5)
+
+
+def make_executor(jobs: int | None = None) -> Executor:
+    """``jobs == 1`` → :class:`SerialExecutor`, otherwise a :class:`LocalPoolExecutor`."""
+    if jobs is not None and int(jobs) < 1:
+        raise DQAdmittanceError(f"--jobs must be >= 1, got {jobs}")
+    if jobs == 1:
+        return SerialExecutor()
+    return LocalPoolExecutor(jobs)
+
+
+__all__ = ["Executor", "LocalPoolExecutor", "SerialExecutor", "WorkerDiedError", "default_jobs", "make_executor"]

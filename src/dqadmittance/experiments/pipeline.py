@@ -1,0 +1,342 @@
+"""The whole reproduction: wrench experiment + campaign → analysis → report.
+
+Layout of a reproduction directory ``OUT``::
+
+    OUT/wrench/     results store of the wrench experiment (Section 5.2)
+    OUT/campaign/   results store of the free-motion campaign (Section 5.3)
+    OUT/report/     report.html (self-contained), tables as CSV + Markdown, figures/ (PNG + PDF)
+    OUT/timing.json wall time and trials per minute of the last run
+
+The analysis layer (``dqadmittance.analysis.tables/figures/report``) is imported inside the
+functions, so the experiment layer works without it.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+from ..errors import ConfigError, DQAdmittanceError
+from .campaign import (
+    CAMPAIGN_SECTIONS,
+    RunSummary,
+    analysis_metrics,
+    campaign_pairs,
+    campaign_requests,
+    open_campaign_store,
+    run_batches,
+)
+from .config import ExperimentConfig
+from .executors import Executor, make_executor
+from .store import ResultsStore, atomic_write_json, git_revision, package_versions
+from .trials import TrialRequest, simulate
+from .wrench import WRENCH_SECTIONS, open_wrench_store, wrench_requests
+
+WRENCH_DIR = "wrench"
+CAMPAIGN_DIR = "campaign"
+REPORT_DIR = "report"
+
+
+@dataclass
+class Reproduction:
+    """What :func:`reproduce` did."""
+
+    out: Path
+    summaries: dict[str, RunSummary]
+    report: Path | None
+    wall_s: float
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def complete(self) -> bool:
+        return all(s.complete for s in self.summaries.values())
+
+
+def check_plant_for_wrench(cfg: ExperimentConfig) -> None:
+    if cfg.sim.plant == "ideal" and cfg.wrench.payload_mass > 0:
+        raise ConfigError(
+            "sim.plant = 'ideal' has no payload, and the wrench experiment needs one: "
+            "use sim.plant = 'mujoco' (the default) or wrench.payload_mass = 0"
+        )
+
+
+def run_experiments(
+    cfg: ExperimentConfig,
+    out: str | Path,
+    *,
+    wrench: bool = True,
+    campaign: bool = True,
+    trial_fn: Callable[[TrialRequest], Any] = simulate,
+    executor: Executor | None = None,
+    metrics_fn: Callable[[Any], dict] | None = analysis_metrics,
+    progress: bool = True,
+) -> dict[str, tuple[ResultsStore, RunSummary]]:
+    """Run (or resume) the wrench experiment into ``out/wrench`` and the campaign into
+    ``out/campaign``, all trials through one executor (so the cores stay busy)."""
+    out = Path(out)
+    batches = []
+    if wrench:
+        check_plant_for_wrench(cfg)
+        batches.append(("wrench", open_wrench_store(cfg, out / WRENCH_DIR), wrench_requests(cfg)))
+    if campaign:
+        pairs = campaign_pairs(cfg)
+        batches.append(("campaign", open_campaign_store(cfg, out / CAMPAIGN_DIR, pairs), campaign_requests(cfg, pairs)))
+    summaries = run_batches(
+        [(store, reqs) for _, store, reqs in batches],
+        trial_fn,
+        executor=executor,
+        metrics_fn=metrics_fn,
+        progress=progress,
+        desc="trials",
+    )
+    return {name: (store, s) for (name, store, _), s in zip(batches, summaries)}
+
+
+# --------------------------------------------------------------------------------------------
+# analysis + report
+
+
+def _stores_in(path: Path) -> dict[str, ResultsStore]:
+    """``{"wrench": store, "campaign": store}`` found at ``path`` (a reproduction directory or
+    a single store)."""
+    found: dict[str, ResultsStore] = {}
+    if (path / "manifest.json").exists():
+        store = ResultsStore.existing(path)
+        found[store.manifest().get("experiment", "campaign")] = store
+        return found
+    for name in (WRENCH_DIR, CAMPAIGN_DIR):
+        if (path / name / "manifest.json").exists():
+            found[name] = ResultsStore.existing(path / name)
+    if not found:
+        raise ConfigError(
+            f"{str(path)!r} holds no results: expected {WRENCH_DIR}/ and/or {CAMPAIGN_DIR}/ with a manifest.json "
+            "(made by dqadmittance reproduce / wrench / campaign)"
+        )
+    return found
+
+
+def _config_notes(config: dict[str, Any]) -> list[str]:
+    c, t = config.get("campaign", {}), config.get("tac", {})
+    notes = []
+    if c:
+        q0 = "; ".join("[" + ", ".join(f"{v:g}" for v in q) + "]" for q in c.get("q0", []))
+        notes.append(
+            f"Campaign initial configurations q0 (not listed in the paper; our choice: reachable, well separated, "
+            f"at least 0.6 rad from the q2/q4/q6 = 0 singularities and inside the joint limits): {q0}."
+        )
+        notes.append(
+            f"Desired configurations: {c.get('trials_per_start')} per q0 from N(q0, {c.get('sigma')}² I₇) — the paper's "
+            "'N(q0, 0.5)' read as a standard deviation of 0.5 rad per joint — redrawn while any joint is outside the "
+            "joint limits; x_d = fkm(q_d), x(0) = x_c(0) = fkm(q0); the same pairs and plant-noise seeds for every "
+            f"controller (common random numbers); T = {c.get('duration')} s."
+        )
+    if t:
+        notes.append(
+            f"TAC: Λ = diag({', '.join(f'{v:g}' for v in t.get('Lambda', []))}) (not given in the paper), "
+            f"projection rule '{t.get('projection')}'; α = {t.get('alpha')}, L = {t.get('L')}."
+        )
+    if config.get("quick"):
+        notes.append("QUICK MODE: a few short trials to exercise the pipeline; the statistics mean nothing.")
+    return notes
+
+
+def analyse(
+    results: str | Path,
+    report_dir: str | Path | None = None,
+    *,
+    extra_notes: Sequence[str] = (),
+    log_loader: Callable[[Path], Any] | None = None,
+) -> Path:
+    """Tables, figures and the HTML report from a reproduction directory (or a single store).
+
+    Finished trials with ``status != "ok"`` (diverged) are excluded from the statistics and
+    listed in the notes; trials that failed are listed too.
+
+    Returns:
+        The path of ``report.html`` (in ``report_dir``, default ``results/report``).
+    """
+    from ..analysis import figures as figs
+    from ..analysis import report as rep
+    from ..analysis import tables as tabs
+
+    results = Path(results)
+    stores = _stores_in(results)
+    report_dir = Path(report_dir) if report_dir is not None else results / REPORT_DIR
+    fig_dir = report_dir / "figures"
+    notes: list[str] = []
+    manifests = {name: s.manifest() for name, s in stores.items()}
+    config = (manifests.get("campaign") or manifests.get("wrench"))["config"]
+    notes += _config_notes(config)
+
+    # the wrench experiment: logs for Figs. 5-8
+    wrench_logs: dict[str, Any] = {}
+    if "wrench" in stores:
+        ws = stores["wrench"]
+        for rec in ws.records():
+            if rec.get("log_file"):
+                wrench_logs[rec["controller"]] = ws.load_log(rec["id"], log_loader)
+            if rec.get("status") != "ok":
+                notes.append(f"Wrench experiment, {rec['controller']}: {rec.get('status')} — {rec.get('reason')} (its partial log is plotted).")
+        missing = sorted(set(manifests["wrench"].get("trial_ids", [])) - ws.done_ids())
+        if missing:
+            notes.append(f"Wrench experiment: trials not finished: {', '.join(missing)}.")
+        wcfg = manifests["wrench"]["config"]
+        if "campaign" in manifests:
+            shared = [k for k in ("seed", "sim", "admittance", "gains", "tac") if wcfg.get(k) != config.get(k)]
+            if shared:
+                notes.append(f"The wrench and campaign results were made with different settings of: {', '.join(shared)}.")
+
+    # the campaign: metrics → tables, Figs. 9-10
+    tables: dict[str, Any] = {}
+    comparison = None
+    metrics_df = None
+    if "campaign" in stores:
+        cs = stores["campaign"]
+        df = cs.write_metrics()
+        expected = manifests["campaign"].get("trial_ids", [])
+        not_done = sorted(set(expected) - cs.done_ids())
+        if not_done:
+            notes.append(f"Campaign: {len(not_done)} of {len(expected)} trials not finished (rerun to complete): {', '.join(not_done[:10])}{' ...' if len(not_done) > 10 else ''}.")
+        for err in cs.errors():
+            notes.append(f"Campaign trial {err.get('id')} FAILED: {err.get('reason')}.")
+        if len(df):
+            bad = df[df["status"] != "ok"]
+            for r in bad.itertuples():
+                notes.append(f"Campaign trial {r.id}: {r.status} — {r.reason}; excluded from the statistics.")
+            metrics_df = df[df["status"] == "ok"].copy()
+            walls = df["wall_s"].dropna()
+            if len(walls):
+                notes.append(
+                    f"Campaign: {len(df)} trials finished, mean {walls.mean():.1f} s wall time per trial "
+                    f"({60.0 / walls.mean():.1f} trials per minute per core)."
+                )
+            try:
+                result = tabs.compute_tables(metrics_df)
+            except DQAdmittanceError as err:
+                notes.append(f"No statistics: {err}.")
+            else:
+                tables = result.tables()
+                comparison = result.comparison
+                notes += list(result.notes)
+                if "metrics" not in tables:
+                    tables["metrics"] = tabs.Table("metrics", "Per-trial metrics of the campaign", metrics_df.reset_index(drop=True))
+        else:
+            notes.append("Campaign: no finished trials.")
+
+    figure_paths: list[Path] = []
+    try:
+        figure_paths += figs.all_figures(wrench_logs or None, metrics_df if metrics_df is not None and len(metrics_df) else None, fig_dir)
+    except DQAdmittanceError as err:
+        notes.append(f"Some figures could not be drawn: {err}.")
+    figure_paths += _snapshots(wrench_logs, fig_dir, notes, config)
+
+    run_info = []
+    for name, m in manifests.items():
+        last = (m.get("runs") or [{}])[-1]
+        run_info.append(f"{name}: git revision {last.get('git_revision') or 'unknown'}, created {m.get('created')}")
+    notes.append("Provenance — " + "; ".join(run_info) + f"; packages: {json.dumps(package_versions())}.")
+    notes += list(extra_notes)
+
+    full_config = {name: m["config"] for name, m in manifests.items()}
+    shown_config = config if len({json.dumps(c, sort_keys=True) for c in full_config.values()}) == 1 else full_config
+    return rep.write_report(
+        report_dir,
+        config=shown_config,
+        tables=tables,
+        figures=[p for p in figure_paths if str(p).endswith(".png")] + [p for p in figure_paths if not str(p).endswith(".png")],
+        comparison=comparison,
+        notes=notes,
+    )
+
+
+def _snapshots(wrench_logs: dict[str, Any], fig_dir: Path, notes: list[str], config: dict[str, Any]) -> list[Path]:
+    """Fig. 4: snapshots of the testbed during the wrench experiment (the TAC trial, or the
+    first available): at the start, before the object is removed, after it, and at the end.
+    Optional: skipped with a note when no offscreen GL back-end is available."""
+    if not wrench_logs:
+        return []
+    name = "tac" if "tac" in wrench_logs else sorted(wrench_logs)[0]
+    log = wrench_logs[name]
+    meta = getattr(log, "meta", None)
+    if not isinstance(meta, dict) or "spec" not in meta:
+        return []
+    try:
+        from ..sim.render import snapshot_log
+    except ImportError:
+        return []
+    w = config.get("wrench", {})
+    Ts = float(meta.get("Ts", config.get("sim", {}).get("Ts", 0.005)))
+    n = len(log)
+    t_off = float(w.get("remove_time", 0.0))
+    times = [0.0, t_off / 2, t_off - Ts, min(t_off + 2.0, (n - 1) * Ts), (n - 1) * Ts]
+    steps = sorted({min(max(int(round(t / Ts)), 0), n - 1) for t in times})
+    paths = []
+    try:
+        for k in steps:
+            paths.append(snapshot_log(log, fig_dir / f"fig4_snapshot_{name}_t{k * Ts:06.2f}s.png", step=k))
+    except Exception as err:  # rendering is optional (needs an OpenGL back-end such as OSMesa)
+        notes.append(f"Testbed snapshots (Fig. 4) not rendered: {type(err).__name__}: {err}.")
+    return paths
+
+
+# --------------------------------------------------------------------------------------------
+# everything
+
+
+def reproduce(
+    cfg: ExperimentConfig,
+    out: str | Path,
+    *,
+    jobs: int | None = None,
+    executor: Executor | None = None,
+    trial_fn: Callable[[TrialRequest], Any] = simulate,
+    metrics_fn: Callable[[Any], dict] | None = analysis_metrics,
+    progress: bool = True,
+    report: bool = True,
+) -> Reproduction:
+    """Run the wrench experiment and the campaign (resuming what is finished), then the
+    analysis and the report.  Returns a :class:`Reproduction`."""
+    out = Path(out)
+    executor = make_executor(jobs) if executor is None else executor
+    t0 = time.perf_counter()
+    results = run_experiments(cfg, out, trial_fn=trial_fn, executor=executor, metrics_fn=metrics_fn, progress=progress)
+    run_wall = time.perf_counter() - t0
+    summaries = {name: s for name, (_, s) in results.items()}
+    ran = sum(s.ran for s in summaries.values())
+    timing = {
+        "trials_wall_s": run_wall,
+        "trials_run": ran,
+        "trials_per_minute": 60.0 * ran / run_wall if run_wall > 0 and ran else None,
+        "jobs": getattr(executor, "jobs", None),
+        "executor": repr(executor),
+        "campaign_trials": summaries["campaign"].total,
+        "campaign_duration_s": cfg.campaign.duration,
+        "wrench_duration_s": cfg.wrench.duration,
+        "git_revision": git_revision(),
+    }
+    notes = [
+        f"This run: {ran} trials in {run_wall:.1f} s with {timing['executor']}"
+        + (f" ({timing['trials_per_minute']:.1f} trials per minute)." if timing["trials_per_minute"] else ".")
+    ]
+    report_path = None
+    if report:
+        t1 = time.perf_counter()
+        report_path = analyse(out, out / REPORT_DIR, extra_notes=notes)
+        timing["analysis_wall_s"] = time.perf_counter() - t1
+    timing["total_wall_s"] = time.perf_counter() - t0
+    atomic_write_json(out / "timing.json", timing)
+    return Reproduction(out=out, summaries=summaries, report=report_path, wall_s=timing["total_wall_s"], notes=notes)
+
+
+__all__ = [
+    "CAMPAIGN_SECTIONS",
+    "Reproduction",
+    "WRENCH_SECTIONS",
+    "analyse",
+    "check_plant_for_wrench",
+    "reproduce",
+    "run_experiments",
+]
