@@ -158,10 +158,17 @@ HANDLERS = {
 # the reference cases
 
 
-def test_reference_copy_matches_shared() -> None:
-    if not SHARED.is_file():
-        pytest.skip(f"no shared reference file at {SHARED}")
-    assert DATA.read_bytes() == SHARED.read_bytes(), "tests/analysis/data copy is stale"
+REFERENCE_SHA256 = "887a88111aac9e3ec5f46f2e3abde2d6aa68917335ad1762cd042b013132b97c"
+
+
+def test_reference_copy_is_the_published_file() -> None:
+    """The copy is byte-identical to shared/stats/r_reference_cases.json (its hash recorded
+    here; also compared directly when shared/ is beside the checkout, as in CI)."""
+    import hashlib
+
+    assert hashlib.sha256(DATA.read_bytes()).hexdigest() == REFERENCE_SHA256
+    if SHARED.is_file():
+        assert DATA.read_bytes() == SHARED.read_bytes(), "tests/analysis/data copy is stale"
 
 
 def test_every_case_has_a_handler() -> None:
@@ -224,7 +231,6 @@ def test_statsmodels_two_tailed_power_gives_smaller_n() -> None:
     For a low target power the lower tail is a sizeable part of the power, so statsmodels
     returns a clearly smaller n than R's power.t.test(delta=.5, power=.1) would.
     """
-    pytest.importorskip("statsmodels")
     from statsmodels.stats.power import TTestIndPower
 
     delta, sd, alpha, power = 0.5, 1.0, 0.05, 0.1

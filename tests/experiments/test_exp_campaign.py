@@ -52,7 +52,9 @@ def test_pairs_are_deterministic_inside_limits_and_30():
 
 
 def test_pairs_follow_the_normal_reading():
-    cfg = load_config(overrides={"campaign.trials_per_start": 400})
+    # the paper's draw alone: the kinematic screen (not in the paper) rejects draws whose path
+    # meets a singularity, which shifts the accepted distribution slightly (joint 4 mean ~−0.08)
+    cfg = load_config(overrides={"campaign.trials_per_start": 400, "campaign.screen": False})
     pairs = campaign_pairs(cfg)
     dev = np.array([np.subtract(x.q_d, x.q0) for x in pairs if x.start == 0])
     # joints 1, 3, 5, 7 have a 2.97 rad margin: the rejection hardly truncates them

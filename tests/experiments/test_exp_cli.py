@@ -1,7 +1,6 @@
 """The commands end to end: the analysis pipeline with a fake trial function, and
 ``dqadmittance reproduce --quick`` on the real simulation (a few short trials)."""
 
-import importlib.util
 import json
 import time
 
@@ -15,11 +14,8 @@ from dqadmittance.experiments.pipeline import reproduce
 
 from .exp_fakes import FakeTrial
 
-HAVE_SIM = all(importlib.util.find_spec(m) is not None for m in ("mujoco", "dqadmittance.sim.trial", "dqadmittance.controllers"))
-HAVE_ANALYSIS = importlib.util.find_spec("dqadmittance.analysis.report") is not None
 
 
-@pytest.mark.skipif(not HAVE_ANALYSIS, reason="analysis layer not available")
 def test_pipeline_with_a_fake_trial(tmp_path):
     cfg = load_config(quick=True)
     diverging = campaign_requests(cfg)[0].id
@@ -60,7 +56,6 @@ def test_cli_config_round_trip(tmp_path, capsys):
     assert "K_d = 100.0" in capsys.readouterr().out
 
 
-@pytest.mark.skipif(not (HAVE_SIM and HAVE_ANALYSIS), reason="simulation or analysis layer not available")
 def test_reproduce_quick_end_to_end(tmp_path, capsys):
     out = tmp_path / "rq"
     t0 = time.perf_counter()

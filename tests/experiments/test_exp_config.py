@@ -37,8 +37,8 @@ def test_defaults_are_the_papers_values():
 
 
 def test_defaults_match_the_controllers_defaults():
-    base = pytest.importorskip("dqadmittance.controllers.base")
-    tac = pytest.importorskip("dqadmittance.controllers.tac")
+    from dqadmittance.controllers import base, tac
+
     cfg = load_config()
     assert (cfg.gains.K_Pq, cfg.gains.K_Dq, cfg.gains.K_Iq) == (base.PAPER_KP_Q, base.PAPER_KD_Q, base.PAPER_KI_Q)
     assert cfg.gains.integral_limit == tuple(base.PAPER_INTEGRAL_LIMIT)

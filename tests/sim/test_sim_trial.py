@@ -157,11 +157,8 @@ def test_render_snapshot_and_video_or_clear_error(tmp_path):
 
     plant = MujocoPlant("lwr4", payload=Payload())
     plant.reset(np.array([0.0, 0.5, np.pi / 2, -np.pi / 2, 0.0, 0.0, 0.0]))
-    try:
-        path = snapshot(plant, tmp_path / "snap.png", width=160, height=120)
-    except RenderError as err:
-        assert "libosmesa6" in str(err)
-        pytest.skip(f"no offscreen GL here: {err}")
+    # `make test` installs Debian's libosmesa6 (offscreen GL): rendering must work there
+    path = snapshot(plant, tmp_path / "snap.png", width=160, height=120)
     data = path.read_bytes()
     assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 1000
     if encoder_available() is None:

@@ -3,7 +3,9 @@
 Pairs.  For each initial configuration ``q0[s]`` (``campaign.q0``), ``trials_per_start``
 desired configurations are drawn from ``N(q0[s], sigma² I₇)`` (``sigma`` read as a standard
 deviation in rad per joint); a draw with any joint outside the joint limits is rejected and
-the whole vector redrawn.  Each start has its own random stream
+the whole vector redrawn.  With ``campaign.screen`` (default on; not in the paper) a draw is
+also redrawn when the outer loop's reference path can only be followed through a kinematic
+singularity (:mod:`.screening`) — such a pair diverges for every controller alike.  Each start has its own random stream
 (``SeedSequence([seed, 2, s])``), so the pairs do not depend on the number of workers or on
 the order of execution, and raising ``trials_per_start`` keeps the earlier pairs.
 
@@ -20,6 +22,7 @@ interruption loses only the trials still running, and the next run skips every f
 from __future__ import annotations
 
 import contextlib
+import functools
 import time
 import traceback
 from dataclasses import dataclass, field
@@ -92,16 +95,33 @@ def campaign_pairs(cfg: ExperimentConfig) -> list[Pair]:
     Raises:
         ConfigError: no draw inside the joint limits within ``campaign.max_redraws``.
     """
-    c = cfg.campaign
+    return list(_campaign_pairs(cfg.seed, cfg.campaign, cfg.admittance))
+
+
+@functools.lru_cache(maxsize=8)
+def _campaign_pairs(seed, c, a) -> tuple[Pair, ...]:
+    cfg = type("_Cfg", (), {"seed": seed})
     q_min, q_max = _joint_limits()
     pairs: list[Pair] = []
+    screen_robot = None
+    if c.screen:
+        from .. import lwr4
+        from .screening import kinematic_screen
+
+        screen_robot = lwr4()
     for s, q0 in enumerate(c.q0):
         rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, SEED_TAG_DRAWS, s]))
         mean = np.asarray(q0, dtype=float)
         for k in range(c.trials_per_start):
             for draw in range(1, c.max_redraws + 1):
                 q_d = rng.normal(mean, c.sigma)
-                if np.all(q_d >= q_min) and np.all(q_d <= q_max):
+                if not (np.all(q_d >= q_min) and np.all(q_d <= q_max)):
+                    continue
+                if screen_robot is None:
+                    break
+                if kinematic_screen(
+                    screen_robot, mean, q_d, M_d=a.M_d, B_d=a.B_d, K_d=a.K_d, sigma_min=c.screen_sigma_min
+                ).ok:
                     break
             else:
                 raise ConfigError(
@@ -119,7 +139,7 @@ def campaign_pairs(cfg: ExperimentConfig) -> list[Pair]:
                     noise_seed=derived_seed(cfg.seed, SEED_TAG_CAMPAIGN_NOISE, s, k),
                 )
             )
-    return pairs
+    return tuple(pairs)
 
 
 def campaign_requests(cfg: ExperimentConfig, pairs: Sequence[Pair] | None = None) -> list[TrialRequest]:
