@@ -182,3 +182,99 @@ def test_toml_writer_strings_and_numbers_round_trip():
 
     for value in ['we"ird\\name', "tab\there", "ünïcode Λ", 1e-07, 300.0, -0.0, 12345678901234567, [[1.5, 2], [3, 4]], True]:
         assert tomllib.loads(f"v = {_toml_value(value)}")["v"] == value
+
+
+# --------------------------------------------------------------------------------------------
+# [sim.testbed]: overrides of the testbed preset
+
+
+def test_testbed_overrides_default_empty_and_applied_on_the_preset():
+    from dqadmittance.sim.testbed import get_preset
+
+    cfg = load_config()
+    assert dict(cfg.sim.testbed) == {} and cfg.to_dict()["sim"]["testbed"] == {}
+    assert cfg.sim.testbed_config() == get_preset("lwr4")
+    cfg = load_config(overrides={"sim.testbed.friction_coulomb_fraction": 0.2, "sim.testbed.ft_bias": [0] * 6})
+    tb = cfg.sim.testbed_config()
+    assert tb == get_preset("lwr4").replace(friction_coulomb_fraction=0.2, ft_bias=(0.0,) * 6)
+    assert tb.friction_viscous_fraction == get_preset("lwr4").friction_viscous_fraction  # the rest: the preset's
+    assert cfg.sim.testbed == {"friction_coulomb_fraction": 0.2, "ft_bias": (0.0,) * 6}  # canonical values
+    hash(cfg.sim)  # the frozen section stays hashable
+    with pytest.raises(TypeError):
+        cfg.sim.testbed["tool_mass"] = 1.0  # and read-only
+
+
+@pytest.mark.parametrize("name", ["friction_fraction", "name"])
+def test_unknown_testbed_key_is_named(name):
+    with pytest.raises(ConfigError, match="unknown key") as err:
+        load_config(overrides={f"sim.testbed.{name}": 0.2})
+    msg = str(err.value)
+    assert f"sim.testbed.{name}" in msg and "friction_coulomb_fraction" in msg and "integrator" in msg
+
+
+@pytest.mark.parametrize(
+    "overrides, key, allowed",
+    [
+        ({"sim.testbed.friction_coulomb_fraction": -0.1}, "sim.testbed.friction_coulomb_fraction", ">= 0"),
+        ({"sim.testbed.ft_bias": [1, 2]}, "sim.testbed.ft_bias", "6 finite numbers"),
+        ({"sim.testbed.integrator": "leapfrog"}, "sim.testbed.integrator", "implicitfast"),
+        ({"sim.testbed.tool_mass": True}, "sim.testbed.tool_mass", "a number"),
+        ({"sim.testbed.timestep": 3e-4}, "sim.testbed.timestep", "multiple"),
+        ({"sim": {"testbed": 5}}, "sim.testbed", "table"),
+    ],
+)
+def test_bad_testbed_value_is_named(overrides, key, allowed):
+    with pytest.raises(ConfigError) as err:
+        load_config(overrides=overrides)
+    assert key in str(err.value) and allowed in str(err.value)
+
+
+def test_testbed_overrides_toml_round_trip_and_set(tmp_path):
+    from argparse import Namespace
+
+    from dqadmittance.experiments.commands import _config_from_args
+
+    args = Namespace(config=None, quick=False, set=[
+        "sim.testbed.friction_coulomb_fraction=0.2", "sim.testbed.link_scale=[1.0, 1.1, 1.1, 1.1, 1.1, 1.1, 1.2]",
+        "sim.testbed.integrator=RK4",
+    ])
+    cfg = _config_from_args(args, None)
+    assert cfg.sim.testbed["friction_coulomb_fraction"] == 0.2 and cfg.sim.testbed["integrator"] == "RK4"
+    path = tmp_path / "c.toml"
+    path.write_text(cfg.to_toml())
+    assert "[sim.testbed]" in path.read_text()
+    assert load_config(path) == cfg
+    assert json.loads(json.dumps(cfg.to_dict())) == cfg.to_dict()
+    path.write_text(ExperimentConfig().to_toml())  # the empty table round-trips too
+    assert load_config(path) == ExperimentConfig()
+    hand = tmp_path / "hand.toml"
+    hand.write_text('[sim]\npreset = "ideal"\n[sim.testbed]\nft_force_noise = 0.1\n')
+    assert load_config(hand).sim.testbed_config().ft_force_noise == 0.1
+
+
+def test_testbed_overrides_change_the_stored_config_key():
+    from dqadmittance.experiments.store import config_differences
+
+    old = ExperimentConfig().section("seed", "sim")
+    del old["sim"]["testbed"]  # a store written before [sim.testbed] existed
+    assert config_differences(old, ExperimentConfig().section("seed", "sim")) == []
+    new = load_config(overrides={"sim.testbed.friction_coulomb_fraction": 0.2}).section("seed", "sim")
+    assert config_differences(old, new) == ["sim.testbed.friction_coulomb_fraction: stored '<absent>', requested 0.2"]
+
+
+def test_testbed_override_reaches_the_trial_spec():
+    pytest.importorskip("mujoco")
+    from dqadmittance.experiments.campaign import campaign_requests
+    from dqadmittance.experiments.sim_adapter import to_trial_spec
+    from dqadmittance.experiments.wrench import wrench_requests
+    from dqadmittance.sim.testbed import get_preset
+
+    cfg = load_config(overrides={"sim.testbed.friction_coulomb_fraction": 0.2, "sim.testbed.ft_bias": [0] * 6,
+                                 "campaign.trials_per_start": 1, "campaign.screen": False}, quick=True)
+    expected = get_preset("lwr4").replace(friction_coulomb_fraction=0.2, ft_bias=(0.0,) * 6)
+    for request in (wrench_requests(cfg)[0], campaign_requests(cfg)[0]):
+        assert request.to_dict()["testbed"] == {"friction_coulomb_fraction": 0.2, "ft_bias": [0.0] * 6}
+        spec = to_trial_spec(request)
+        assert spec.testbed_config == expected
+        assert spec.to_dict()["testbed"]["friction_coulomb_fraction"] == 0.2
+    assert to_trial_spec(wrench_requests(load_config(quick=True))[0]).testbed == "lwr4"

@@ -24,6 +24,10 @@ Readings and choices that the paper leaves open (each also documented on its fie
   (q2 = 0, q4 = 0, q6 = 0: every one of q2, q4, q6 is at least 0.6 rad from 0) and at least
   0.79 rad (1.6 σ) inside the joint limits (±2.09 rad for joints 2, 4, 6), so that fewer than ~6 % of the
   N(q0, 0.5²) draws are rejected.
+* ``sim.testbed``: a table of overrides applied on top of the testbed preset ``sim.preset``
+  (``get_preset(preset).replace(**testbed)``); every ``TestbedConfig`` field except ``name`` may
+  appear (``[sim.testbed]`` / ``friction_coulomb_fraction = 0.2``, or
+  ``--set sim.testbed.friction_coulomb_fraction=0.2``).  Empty (the default): the preset as is.
 * ``wrench.duration``: the paper's Figs. 5–8 show the payload removed at 35 s and the return to
   x_d afterwards; 50 s leaves 15 s for the return.
 """
@@ -54,14 +58,65 @@ def _spec(default=None, *, default_factory=None, kind: str, doc: str, **checks):
 
     kind: ``float`` | ``int`` | ``bool`` | ``str`` | ``vec`` (floats; ``length``) |
     ``vecs`` (list of float vectors; ``length`` each, ``min_items``) | ``names`` (list of str,
-    ``choices``, unique, non-empty).
+    ``choices``, unique, non-empty) | ``table`` (a TOML table of named values, held as a
+    read-only :class:`Table`; ``entries``).
     checks: ``lo``/``hi`` (inclusive), ``gt``/``lt`` (exclusive), ``choices``, ``length``,
-    ``min_items``, ``max_items``.
+    ``min_items``, ``max_items``, ``entries`` (``table``: a function ``entries(key, table) ->
+    Table`` that checks every entry, naming ``key.<entry>``, and returns canonical values).
     """
     meta = {"kind": kind, "doc": doc, **checks}
     if default_factory is not None:
         return field(default_factory=default_factory, metadata=meta)
     return field(default=default, metadata=meta)
+
+
+class Table(dict):
+    """A read-only, hashable ``dict`` (values: scalars, strings, tuples): the value of a
+    ``table``-kind key, so that the frozen sections stay immutable and hashable."""
+
+    __slots__ = ()
+
+    def _read_only(self, *args, **kwargs):
+        raise TypeError("configuration tables are read-only; build a new configuration instead")
+
+    __setitem__ = __delitem__ = clear = pop = popitem = setdefault = update = __ior__ = _read_only
+
+    def __hash__(self) -> int:  # type: ignore[override]
+        return hash(tuple(sorted(self.items())))
+
+    def __reduce__(self):
+        return (type(self), (dict(self),))
+
+    def __copy__(self) -> "Table":
+        return self
+
+    def __deepcopy__(self, memo) -> "Table":
+        return self
+
+    def __repr__(self) -> str:
+        return f"Table({dict.__repr__(self)})"
+
+
+def _testbed_entries(key: str, table: Mapping[str, Any]) -> Table:
+    """Check ``sim.testbed``: each entry is a ``TestbedConfig`` field (not ``name``) and a value
+    that ``TestbedConfig.replace`` accepts; returns the canonical values (floats, tuples)."""
+    from ..errors import InvalidInputError
+    from ..sim.testbed import TestbedConfig
+
+    base = TestbedConfig()
+    allowed = [f.name for f in fields(TestbedConfig) if f.name != "name"]
+    out = {}
+    for name, value in table.items():
+        if name not in allowed:
+            raise ConfigError(f"unknown key {key}.{name}; allowed keys in [{key}]: {', '.join(allowed)}")
+        if isinstance(value, (bool, Mapping)):
+            raise ConfigError(f"{key}.{name} has the wrong type ({type(value).__name__}: {value!r}); "
+                              "allowed: a number, a list of numbers or a string (see TestbedConfig)")
+        try:
+            out[name] = getattr(base.replace(**{name: value}), name)
+        except InvalidInputError as err:
+            raise ConfigError(f"{key}.{name} = {value!r} is not allowed: {err}") from None
+    return Table(sorted(out.items()))
 
 
 def _range_text(meta: Mapping[str, Any]) -> str:
@@ -140,6 +195,10 @@ def _coerce(key: str, value: Any, meta: Mapping[str, Any]) -> Any:
                 f"{', '.join(meta['choices'])}"
             )
         return tuple(value)
+    if kind == "table":
+        if not isinstance(value, Mapping):
+            raise ConfigError(f"{key} has the wrong type ({type(value).__name__}: {value!r}); allowed: a table of keys")
+        return meta["entries"](key, value)
     raise AssertionError(kind)  # internal: unknown spec kind
 
 
@@ -163,6 +222,17 @@ class SimConfig:
     Ts: float = _spec(0.005, kind="float", gt=0.0, hi=0.1, doc="control period [s] (paper: 5 ms)")
     plant: str = _spec("mujoco", kind="str", choices=PLANTS, doc="plant: mujoco (the testbed) or ideal (exact model)")
     preset: str = _spec("lwr4", kind="str", doc="testbed preset name (dqadmittance.sim.testbed)")
+    testbed: Mapping[str, Any] = _spec(
+        default_factory=Table, kind="table", entries=_testbed_entries,
+        doc="overrides of the preset's TestbedConfig fields (any field but name), e.g. "
+        "friction_coulomb_fraction = 0.2; empty: the preset as is",
+    )
+
+    def testbed_config(self):
+        """The resolved testbed: ``get_preset(preset).replace(**testbed)``."""
+        from ..sim.testbed import get_preset
+
+        return get_preset(self.preset).replace(**self.testbed)
 
 
 @dataclass(frozen=True)
@@ -338,6 +408,21 @@ def _check_cross(cfg: ExperimentConfig) -> None:
         PRESETS = None
     if PRESETS is not None and cfg.sim.preset not in PRESETS:
         raise ConfigError(f"sim.preset = {cfg.sim.preset!r} is not a testbed preset; allowed: {', '.join(map(repr, PRESETS))}")
+    if PRESETS is not None:
+        from ..errors import InvalidInputError
+
+        try:
+            testbed = cfg.sim.testbed_config()
+        except InvalidInputError as err:
+            raise ConfigError(f"sim.testbed (on preset {cfg.sim.preset!r}) is not allowed: {err}") from None
+        if cfg.sim.plant == "mujoco":
+            substeps = round(cfg.sim.Ts / testbed.timestep)
+            if substeps < 1 or abs(substeps * testbed.timestep - cfg.sim.Ts) > 1e-9 * cfg.sim.Ts:
+                where = "sim.testbed.timestep" if "timestep" in cfg.sim.testbed else f"the timestep of preset {cfg.sim.preset!r}"
+                raise ConfigError(
+                    f"sim.Ts = {cfg.sim.Ts!r} is not a whole multiple of {where} = {testbed.timestep!r}; "
+                    "allowed: Ts = n * timestep"
+                )
     within("wrench.q0", cfg.wrench.q0)
     for k, q in enumerate(cfg.campaign.q0):
         within(f"campaign.q0[{k}]", q)
@@ -466,7 +551,8 @@ def _toml_value(value: Any) -> str:
 
 
 def _dumps_table(obj: Any, name: str | None, out: list[str]) -> None:
-    scalars = [f for f in fields(obj) if not dataclasses.is_dataclass(getattr(obj, f.name))]
+    scalars = [f for f in fields(obj) if f.metadata.get("kind") != "table" and not dataclasses.is_dataclass(getattr(obj, f.name))]
+    maps = [f for f in fields(obj) if f.metadata.get("kind") == "table"]
     tables = [f for f in fields(obj) if dataclasses.is_dataclass(getattr(obj, f.name))]
     if name is not None:
         out.append("")
@@ -478,6 +564,12 @@ def _dumps_table(obj: Any, name: str | None, out: list[str]) -> None:
         if doc:
             out.append(f"# {doc}")
         out.append(f"{f.name} = {_toml_value(getattr(obj, f.name))}")
+    for f in maps:
+        out.append("")
+        out.append(f"# {f.metadata['doc']}")
+        out.append(f"[{f.name if name is None else f'{name}.{f.name}'}]")
+        for key, value in getattr(obj, f.name).items():
+            out.append(f"{key} = {_toml_value(value)}")
     for f in tables:
         _dumps_table(getattr(obj, f.name), f.name if name is None else f"{name}.{f.name}", out)
 
@@ -513,6 +605,7 @@ __all__ = [
     "GainsConfig",
     "QUICK_PRESET",
     "SimConfig",
+    "Table",
     "TacConfig",
     "WrenchConfig",
     "describe_keys",

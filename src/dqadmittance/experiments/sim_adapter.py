@@ -17,8 +17,10 @@ def to_trial_spec(request: TrialRequest):
 
     Both experiments start with x_c(0) = x(0) (``initial_condition="x0"``); the wrench
     experiment has no q_d, so x_d = x(0) as well (Section 5.2); the campaign's x_d is fkm(q_d).
+    The testbed is the preset with the request's ``testbed`` overrides applied
+    (``get_preset(preset).replace(**testbed)``; the preset name alone when there are none).
     """
-    from ..sim.testbed import Payload
+    from ..sim.testbed import Payload, get_preset
     from ..sim.trial import TrialSpec
 
     payload = None
@@ -26,6 +28,7 @@ def to_trial_spec(request: TrialRequest):
         p = request.payload
         payload = Payload(mass=p.mass, t_on=p.attach_time, t_off=p.remove_time)
     a = request.admittance
+    testbed = get_preset(request.preset).replace(**request.testbed) if request.testbed else request.preset
     return TrialSpec(
         controller=request.controller,
         controller_options=request.controller_options(),
@@ -35,7 +38,7 @@ def to_trial_spec(request: TrialRequest):
         Ts=request.Ts,
         initial_condition="x0",
         payload=payload,
-        testbed=request.preset,
+        testbed=testbed,
         M_d=a["M_d"],
         B_d=a["B_d"],
         K_d=a["K_d"],

@@ -56,6 +56,8 @@ class TrialRequest:
         pair: global pair index (campaign) or ``None``; start: index of q0 in the campaign.
         payload: payload schedule or ``None``.
         Ts, plant, preset: the testbed (``sim`` section).
+        testbed: ``sim.testbed``, overrides of the preset's ``TestbedConfig`` fields (plain,
+            JSON-able); the trial's testbed is ``get_preset(preset).replace(**testbed)``.
         admittance: ``{"M_d", "B_d", "K_d"}`` (each × I6).
         gains: the ``gains`` section; tac: the ``tac`` section (used by TAC only).
     """
@@ -73,6 +75,7 @@ class TrialRequest:
     admittance: dict[str, Any] = field(default_factory=dict)
     gains: dict[str, Any] = field(default_factory=dict)
     tac: dict[str, Any] = field(default_factory=dict)
+    testbed: dict[str, Any] = field(default_factory=dict)
     payload: Payload | None = None
     pair: int | None = None
     start: int | None = None
@@ -82,7 +85,7 @@ class TrialRequest:
         d = dataclasses.asdict(self)
         d["q0"] = list(self.q0)
         d["q_d"] = None if self.q_d is None else list(self.q_d)
-        for k in ("gains", "tac"):
+        for k in ("gains", "tac", "testbed"):
             d[k] = {kk: (list(v) if isinstance(v, tuple) else v) for kk, v in d[k].items()}
         return d
 
@@ -111,6 +114,7 @@ def common_fields(cfg: ExperimentConfig) -> dict[str, Any]:
         "Ts": cfg.sim.Ts,
         "plant": cfg.sim.plant,
         "preset": cfg.sim.preset,
+        "testbed": d["sim"]["testbed"],
         "admittance": d["admittance"],
         "gains": d["gains"],
         "tac": d["tac"],

@@ -1,28 +1,87 @@
 """``dqadmittance simulate``: one trial on the simulated testbed, with a progress bar.
 
     dqadmittance simulate --controller tac --duration 10 --payload 0.44 --attach 1 --detach 6 \\
-        --out DIR [--preset lwr4] [--seed N] [--plant mujoco|ideal] [--no-snapshot]
+        --out DIR [--preset lwr4] [--seed N] [--plant mujoco|ideal] [--no-snapshot] \\
+        [--friction-fraction F] [--rotor-inertia-fraction F] [--set-testbed KEY=VALUE ...]
 
 writes ``DIR/trial-<controller>-seed<N>.npz`` (the :class:`~.trial.TrialLog`) and a PNG snapshot
 of the final configuration, and prints a one-line summary (final d, max d, saturated steps).
+
+The testbed is the preset with the overrides applied (``TestbedConfig.replace``), in this order:
+``--friction-fraction`` (both ``friction_viscous_fraction`` and ``friction_coulomb_fraction``),
+``--rotor-inertia-fraction``, then every ``--set-testbed KEY=VALUE`` (VALUE read with
+``ast.literal_eval``: ``0.2``, ``[0, 0, 1, 0, 0, 0]``; otherwise taken as a string, e.g.
+``integrator=RK4``).  Unknown keys or bad values exit with status 2.
 """
 
 from __future__ import annotations
 
 import argparse
+import ast
 import sys
 from pathlib import Path
 
 
+def parse_testbed_assignment(text: str) -> tuple[str, object]:
+    """``"friction_coulomb_fraction=0.2"`` → ``("friction_coulomb_fraction", 0.2)``; the value is
+    read with :func:`ast.literal_eval` (numbers, lists, quoted strings), otherwise kept as the
+    bare string."""
+    from ..errors import InvalidInputError
+
+    key, sep, raw = text.partition("=")
+    key, raw = key.strip(), raw.strip()
+    if not sep or not key:
+        raise InvalidInputError(f"--set-testbed {text!r}: expected KEY=VALUE, e.g. friction_coulomb_fraction=0.2")
+    try:
+        value = ast.literal_eval(raw)
+    except (ValueError, SyntaxError, TypeError, MemoryError, RecursionError):
+        value = raw
+    return key, value
+
+
+def testbed_overrides(args: argparse.Namespace) -> dict[str, object]:
+    """The testbed overrides given on the command line (later ones win)."""
+    changes: dict[str, object] = {}
+    if args.friction_fraction is not None:
+        changes["friction_viscous_fraction"] = args.friction_fraction
+        changes["friction_coulomb_fraction"] = args.friction_fraction
+    if args.rotor_inertia_fraction is not None:
+        changes["rotor_inertia_fraction"] = args.rotor_inertia_fraction
+    for text in args.set_testbed or ():
+        key, value = parse_testbed_assignment(text)
+        changes[key] = value
+    return changes
+
+
+def build_testbed(preset: str, changes: dict[str, object]):
+    """``get_preset(preset).replace(**changes)``, each change checked on its own so that the
+    error names the key (``InvalidInputError``: unknown key, with the allowed ones, or bad value)."""
+    import dataclasses
+
+    from ..errors import InvalidInputError
+    from .testbed import TestbedConfig, get_preset
+
+    testbed = get_preset(preset)
+    allowed = [f.name for f in dataclasses.fields(TestbedConfig) if f.name != "name"]
+    for key, value in changes.items():
+        if key not in allowed:
+            raise InvalidInputError(f"--set-testbed: unknown testbed key {key!r}; allowed: {', '.join(allowed)}")
+        try:
+            testbed.replace(**{key: value})
+        except InvalidInputError as err:
+            raise InvalidInputError(f"testbed setting {key}={value!r} is not allowed: {err}") from None
+    return testbed.replace(**changes) if changes else testbed
+
+
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from ..errors import DivergenceError
-    from .testbed import Payload, get_preset
+    from .testbed import Payload
     from .trial import TrialSpec, run_trial
 
     payload = None
     if args.payload is not None and args.payload > 0:
         payload = Payload(mass=args.payload, size=args.payload_size, t_on=args.attach, t_off=args.detach)
-    testbed = get_preset(args.preset)
+    testbed = build_testbed(args.preset, testbed_overrides(args))
     spec = TrialSpec(controller=args.controller, duration=args.duration, payload=payload, testbed=testbed, seed=args.seed)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -66,6 +125,20 @@ def register(subparsers) -> None:
     p.add_argument("--attach", type=float, default=1.0, metavar="S", help="payload attach time [s] (default 1)")
     p.add_argument("--detach", type=float, default=None, metavar="S", help="payload detach time [s] (default never)")
     p.add_argument("--preset", choices=sorted(PRESETS), default="lwr4", help="testbed preset (default lwr4)")
+    p.add_argument(
+        "--friction-fraction", type=float, default=None, metavar="F",
+        help="fraction of the identified friction the plant keeps: sets friction_viscous_fraction and "
+        "friction_coulomb_fraction (lwr4: 0.1)",
+    )
+    p.add_argument(
+        "--rotor-inertia-fraction", type=float, default=None, metavar="F",
+        help="fraction of the published rotor inertia the plant keeps as armature (lwr4: 0.1)",
+    )
+    p.add_argument(
+        "--set-testbed", action="append", default=[], metavar="KEY=VALUE",
+        help="override a TestbedConfig field of the preset (repeatable; applied last), e.g. "
+        "ft_filter_hz=10, ft_bias=[0,0,0,0,0,0], integrator=RK4",
+    )
     p.add_argument("--plant", choices=PLANTS, default="mujoco", help="plant (default mujoco)")
     p.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (log .npz + snapshot .png)")
