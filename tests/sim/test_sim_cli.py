@@ -53,3 +53,11 @@ def test_testbed_assignment_values():
     assert tb == get_preset("ideal").replace(link_scale=(1.1,) * 7, integrator="implicitfast")
     with pytest.raises(InvalidInputError, match="unknown testbed key 'bogus'.*friction_coulomb_fraction"):
         build_testbed("lwr4", {"bogus": 1})
+
+
+def test_simulate_video_writes_an_mp4(tmp_path, capsys):
+    rc = main(["simulate", "--controller", "tac", "--duration", "0.3", "--payload", "0.44", "--attach", "0.1",
+               "--no-snapshot", "--video", "--quiet", "--out", str(tmp_path)])
+    assert rc == 0, capsys.readouterr().err
+    mp4 = tmp_path / "trial-tac-seed0.mp4"
+    assert mp4.read_bytes()[4:8] == b"ftyp"

@@ -164,3 +164,7 @@ def test_render_snapshot_and_video_or_clear_error(tmp_path):
     if encoder_available() is None:
         with pytest.raises(RenderError, match="no MP4 encoder"):
             save_video([np.zeros((8, 8, 3), np.uint8)], tmp_path / "v.mp4")
+    else:
+        video = save_video([np.full((64, 64, 3), 40 * i, np.uint8) for i in range(5)], tmp_path / "v.mp4", fps=5)
+        head = video.read_bytes()[:12]
+        assert head[4:8] == b"ftyp" and video.stat().st_size > 500

@@ -102,11 +102,16 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
             png = snapshot_log(log, out / f"{stem}.png")
         except RenderError as err:
             print(f"dqadmittance: note: no snapshot: {err}", file=sys.stderr)
+    mp4 = None
+    if args.video and args.plant == "mujoco" and len(log):
+        from .render import video_of_log
+
+        mp4 = video_of_log(log, out / f"{stem}.mp4")  # a RenderError (no encoder/GL) says why
     d = log.d
     summary = (
         f"{args.controller} {log.meta['status']}: {len(log)} steps ({len(log) * spec.Ts:g} s), "
         f"final d {d[-1]:.4g}, max d {d.max():.4g}, saturated steps {log.meta['saturated_steps']} "
-        f"-> {path}" + (f", {png}" if png else "")
+        f"-> {path}" + (f", {png}" if png else "") + (f", {mp4}" if mp4 else "")
     )
     print(summary)
     return status
@@ -143,6 +148,7 @@ def register(subparsers) -> None:
     p.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (log .npz + snapshot .png)")
     p.add_argument("--no-snapshot", action="store_true", help="skip the PNG snapshot")
+    p.add_argument("--video", action="store_true", help="also write an MP4 replay of the trial (30 fps; needs imageio-ffmpeg)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_simulate)
 
