@@ -98,3 +98,20 @@ def test_boxplots(tmp_path):
     _check(F.fig10_control_boxplots(df, tmp_path), 2)
     with pytest.raises(InvalidInputError):
         F.fig9_error_boxplots(df.drop(columns=["max_d"]), tmp_path)
+
+
+def test_wrench_in_base_frame_recovers_gravity():
+    """A weight of 4.3 N along base −z, measured in a rotated sensor frame, maps back to −z."""
+    from dqrobotics import DQ, P, conj, exp, vec4, vec8
+
+    from dqadmittance import dq as dqh
+    from dqadmittance.analysis.figures import wrench_in_base_frame
+
+    rng = np.random.default_rng(0)
+    xs, ws = [], []
+    for _ in range(5):
+        x = exp(dqh.vec6_inv(rng.normal(size=6)))
+        xs.append(vec8(x))
+        ws.append(dqh.rotate_wrench(conj(P(x)), np.array([0, 0, -4.3, 0.1, 0.2, 0.3])))
+    base = wrench_in_base_frame(np.array(xs), np.array(ws))
+    assert np.allclose(base, np.tile([0, 0, -4.3, 0.1, 0.2, 0.3], (5, 1)), atol=1e-12)

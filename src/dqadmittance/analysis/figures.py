@@ -105,13 +105,37 @@ def _positive_log_scale(ax, data: list[np.ndarray]) -> None:
 # ------------------------------------------------------------------------------------------
 
 
-def fig5_wrench(logs: Mapping[str, Any], out_dir: str | Path, *, stem: str = "fig5_wrench") -> list[Path]:
-    """Fig. 5: external wrench at the end-effector (``wrench_eff`` = [f; m]) vs time."""
+def wrench_in_base_frame(x_rows: np.ndarray, wrench_eff: np.ndarray) -> np.ndarray:
+    """Rotate sensor-frame wrenches ``[f; m]`` (T, 6) into the base frame with the effector
+    orientation ``r = P(x)`` of each row of ``x_rows`` (T, 8): ``f_base = R(r) f``."""
+    from ..dq import quat_to_matrix
+
+    x_rows = np.asarray(x_rows, dtype=float)
+    w = np.asarray(wrench_eff, dtype=float)
+    out = np.empty_like(w)
+    for k in range(w.shape[0]):
+        R = quat_to_matrix(x_rows[k, :4])
+        out[k, :3] = R @ w[k, :3]
+        out[k, 3:] = R @ w[k, 3:]
+    return out
+
+
+def fig5_wrench(logs: Mapping[str, Any], out_dir: str | Path, *, stem: str = "fig5_wrench", frame: str = "base") -> list[Path]:
+    """Fig. 5: external wrench at the end-effector vs time.
+
+    Args:
+        frame: ``"base"`` (default: ``wrench_eff`` rotated by the effector orientation, so the
+            payload's weight reads on −z as in the paper's Fig. 5) or ``"sensor"`` (as measured).
+    """
+    if frame not in ("base", "sensor"):
+        raise InvalidInputError(f"frame must be 'base' or 'sensor', got {frame!r}")
     items = _ordered(logs)
     fig, axes = plt.subplots(2, 3, figsize=(12, 6), sharex=True)
     names = ["f_x", "f_y", "f_z", "m_x", "m_y", "m_z"]
     for i, (name, log) in enumerate(items):
         t, w = _series(log, "wrench_eff", 6)
+        if frame == "base":
+            w = wrench_in_base_frame(get_array(log, "x")[: len(t)], w)
         for j, ax in enumerate(axes.flat):
             ax.plot(t, w[:, j], color=_color(name, i), lw=1.0, label=_label(name))
     for j, ax in enumerate(axes.flat):
@@ -121,7 +145,8 @@ def fig5_wrench(logs: Mapping[str, Any], out_dir: str | Path, *, stem: str = "fi
         if j >= 3:
             ax.set_xlabel("time [s]")
     axes[0, 0].legend(loc="best")
-    fig.suptitle("External wrench acting at the end-effector")
+    where = "base frame" if frame == "base" else "sensor frame"
+    fig.suptitle(f"External wrench acting at the end-effector ({where})")
     fig.tight_layout()
     return save_figure(fig, out_dir, stem)
 
