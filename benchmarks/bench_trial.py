@@ -4,16 +4,13 @@
 
 Each controller runs the CLI's example trial (payload 0.44 kg attached at 1 s, removed at 6 s)
 on the MuJoCo testbed; "plant alone" is ``measure()`` + ``apply(g)`` for the same number of
-steps. Prints a Markdown table and appends it, with machine and date, to docs/BENCHMARKS.md
+steps. Prints a Markdown table and writes it, with machine and date, to docs/BENCHMARKS.md
 under the heading "Trial real-time factor" (other sections are kept).
 """
 
 from __future__ import annotations
 
 import argparse
-import datetime as dt
-import os
-import platform
 import sys
 import time
 from pathlib import Path
@@ -21,19 +18,8 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-HEADING = "## Trial real-time factor"
-
-
-def _machine() -> str:
-    cpu = platform.processor() or platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return f"{cpu}, {os.cpu_count()} logical CPUs, {platform.system()} {platform.release()}, Python {platform.python_version()}"
+sys.path.insert(0, str(ROOT / "benchmarks"))
+from _report import write_section  # noqa: E402
 
 
 def bench(duration: float, preset: str, repeats: int = 1) -> list[tuple[str, float, float, str]]:
@@ -72,31 +58,18 @@ def bench(duration: float, preset: str, repeats: int = 1) -> list[tuple[str, flo
 
 
 def table(rows, duration: float, preset: str) -> str:
+    from dqadmittance.sim.testbed import get_preset
+
+    cfg = get_preset(preset)
     lines = [
-        f"Trial of {duration:g} s simulated, preset `{preset}`, Ts = 5 ms, RK4 at 1 ms, payload 0.44 kg (1 s → 6 s):",
+        f"Trial of {duration:g} s simulated, preset `{preset}`, Ts = 5 ms, {cfg.integrator} at "
+        f"{cfg.timestep * 1e3:g} ms, payload 0.44 kg (1 s → 6 s):",
         "",
         "| loop | real-time factor (sim s / wall s) | wall µs per control step | status |",
         "|---|---:|---:|---|",
     ]
     lines += [f"| {name} | {rtf:.1f}× | {us:.0f} | {status} |" for name, rtf, us, status in rows]
     return "\n".join(lines)
-
-
-def append_markdown(text: str, path: Path) -> None:
-    stamp = dt.datetime.now().strftime("%Y-%m-%d %H:%M")
-    block = f"\n### {stamp} — {_machine()}\n\n{text}\n"
-    old = path.read_text() if path.exists() else "# Benchmarks\n"
-    if HEADING not in old:
-        new = old.rstrip("\n") + f"\n\n{HEADING}\n" + block
-    else:
-        start = old.index(HEADING) + len(HEADING)
-        nxt = old.find("\n## ", start)
-        end = len(old) if nxt < 0 else nxt
-        new = old[:end].rstrip("\n") + "\n" + block + old[end:]
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp.write_text(new)
-    os.replace(tmp, path)
 
 
 def main(argv=None) -> int:
@@ -110,8 +83,8 @@ def main(argv=None) -> int:
     text = table(rows, args.duration, args.preset)
     print(text)
     if not args.no_write:
-        append_markdown(text, ROOT / "docs" / "BENCHMARKS.md")
-        print(f"\nappended to {ROOT / 'docs' / 'BENCHMARKS.md'}")
+        text += "\n\nTarget: ≥ 30× real time per core with TAC."
+        print(f"\nwritten to {write_section('Trial real-time factor', text)}")
     return 0
 
 
