@@ -18,6 +18,7 @@ import scipy.linalg
 from dqrobotics import DQ, P, conj, exp, haminus8, hamiplus8, log, vec4, vec6, vec8
 
 from . import dq as dqh
+from .validation import control_period
 from .errors import InvalidInputError, NonFiniteError
 
 _CONJ8 = np.array([1.0, -1.0, -1.0, -1.0, 1.0, -1.0, -1.0, -1.0])
@@ -81,8 +82,7 @@ class Admittance:
         self.M_d = spd_matrix(M_d, 6, "M_d")
         self.B_d = spd_matrix(B_d, 6, "B_d")
         self.K_d = spd_matrix(K_d, 6, "K_d")
-        if not (np.isfinite(Ts) and Ts > 0):
-            raise InvalidInputError(f"Ts must be a positive finite time in s, got {Ts}")
+        control_period(Ts)
         self.Ts = float(Ts)
         self.shortest_path = bool(shortest_path)
         m_inv = np.linalg.inv(self.M_d)

@@ -18,6 +18,7 @@ from scipy.linalg.lapack import dgesvd as _dgesvd
 from scipy.linalg.lapack import dsyevd as _dsyevd
 
 from ..admittance import CompliantReference
+from ..validation import control_period
 from ..errors import InvalidInputError, NonFiniteError
 from ..model import ModelTerms
 
@@ -106,8 +107,7 @@ class InnerController(ABC):
     ):
         if int(n) != n or n < 1:
             raise InvalidInputError(f"n must be a positive integer, got {n}")
-        if not (np.isfinite(Ts) and Ts > 0):
-            raise InvalidInputError(f"Ts must be a positive finite time in s, got {Ts}")
+        control_period(Ts)
         self.n = int(n)
         self.Ts = float(Ts)
         self.K_Pq = diagonal_gain(K_Pq, self.n, "K_Pq")

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..validation import control_period
 from ..errors import InvalidInputError
 
 
@@ -27,12 +28,7 @@ class BackwardDifference:
     def __init__(self, n: int = 7, Ts: float = 0.005, cutoff_hz: float | None = None):
         if int(n) < 1:
             raise InvalidInputError(f"n must be >= 1, got {n}")
-        try:
-            Ts = float(Ts)
-        except (TypeError, ValueError):
-            raise InvalidInputError(f"Ts must be a positive time in s, got {Ts!r}") from None
-        if not (np.isfinite(Ts) and Ts > 0):
-            raise InvalidInputError(f"Ts must be a positive finite time in s, got {Ts}")
+        Ts = control_period(Ts)
         if cutoff_hz is not None:
             try:
                 cutoff_hz = float(cutoff_hz)

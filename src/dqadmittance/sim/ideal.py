@@ -8,6 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from ..validation import control_period
 from ..errors import InvalidInputError
 from ..model import RobotModel
 from .plant import Measurement, Plant
@@ -25,8 +26,7 @@ class IdealPlant(Plant):
     """
 
     def __init__(self, robot: RobotModel, Ts: float = 0.005, substeps: int = 5, wrench=None):
-        if not (Ts > 0 and np.isfinite(Ts)):
-            raise InvalidInputError(f"Ts must be a positive finite time in s, got {Ts}")
+        control_period(Ts)
         if int(substeps) < 1:
             raise InvalidInputError(f"substeps must be >= 1, got {substeps}")
         self.robot = robot

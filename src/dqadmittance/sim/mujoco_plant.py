@@ -39,6 +39,7 @@ import numpy as np
 
 import mujoco
 
+from ..validation import control_period
 from ..errors import DivergenceError, InvalidInputError
 from ..model import MjcfExtras, RobotModel
 from .plant import Measurement, Plant
@@ -113,12 +114,7 @@ class MujocoPlant(Plant):
         if payload is not None and not isinstance(payload, Payload):
             raise InvalidInputError(f"payload must be a Payload or None, got {type(payload).__name__}")
         cfg = self.config
-        try:
-            Ts = float(Ts)
-        except (TypeError, ValueError):
-            raise InvalidInputError(f"Ts must be a positive time in s, got {Ts!r}") from None
-        if not (np.isfinite(Ts) and Ts > 0):
-            raise InvalidInputError(f"Ts must be a positive finite time in s, got {Ts}")
+        Ts = control_period(Ts)
         substeps = int(round(Ts / cfg.timestep))
         if substeps < 1 or abs(substeps * cfg.timestep - Ts) > 1e-9 * Ts:
             raise InvalidInputError(f"Ts = {Ts} s must be a whole multiple of the physics timestep {cfg.timestep} s")

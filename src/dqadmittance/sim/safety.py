@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..validation import positive_number
 from ..errors import DivergenceError, InvalidInputError
 
 DEFAULT_SPEED_BOUND_FACTOR = 5.0
@@ -44,12 +45,7 @@ class Safety:
                 raise InvalidInputError(f"{name} must be {n} positive finite numbers, got {v}")
         if self.q_min.shape != (n,) or self.q_max.shape != (n,) or np.any(self.q_min >= self.q_max):
             raise InvalidInputError(f"q_min < q_max required, shape ({n},), got {self.q_min}, {self.q_max}")
-        try:
-            f = float(speed_bound_factor)
-        except (TypeError, ValueError):
-            raise InvalidInputError(f"speed_bound_factor must be a number > 0, got {speed_bound_factor!r}") from None
-        if not (np.isfinite(f) and f > 0):
-            raise InvalidInputError(f"speed_bound_factor must be finite and > 0, got {speed_bound_factor!r}")
+        f = positive_number(speed_bound_factor, "speed_bound_factor")
         self.n = n
         self.speed_bound_factor = f
         self.speed_bound = f * self.qd_max

@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 from dqrobotics import DQ, P, vec8
 
+from ..validation import positive_number
 from ..errors import DivergenceError, InvalidInputError, NonFiniteError, UnknownNameError
 from .estimator import BackwardDifference
 from .plant import Plant
@@ -83,13 +84,7 @@ def _gain(value: Any, name: str):
 
 
 def _positive(value: Any, name: str) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise InvalidInputError(f"{name} must be a positive number, got {value!r}") from None
-    if not (np.isfinite(v) and v > 0):
-        raise InvalidInputError(f"{name} must be finite and > 0, got {value!r}")
-    return v
+    return positive_number(value, name)
 
 
 @dataclass(frozen=True)
