@@ -105,6 +105,16 @@ def _positive_log_scale(ax, data: list[np.ndarray]) -> None:
 # ------------------------------------------------------------------------------------------
 
 
+def _label_grid(axes, names, units: tuple[str, str]) -> None:
+    """Label a 2×3 grid of time plots: first row in ``units[0]``, second in ``units[1]``."""
+    for j, ax in enumerate(axes.flat):
+        ax.set_ylabel(f"${names[j]}$ [{units[0] if j < 3 else units[1]}]")
+        ax.grid(True, alpha=0.3)
+        if j >= 3:
+            ax.set_xlabel("time [s]")
+    axes[0, 0].legend(loc="best")
+
+
 def wrench_in_base_frame(x_rows: np.ndarray, wrench_eff: np.ndarray) -> np.ndarray:
     """Rotate sensor-frame wrenches ``[f; m]`` (T, 6) into the base frame with the effector
     orientation ``r = P(x)`` of each row of ``x_rows`` (T, 8): ``f_base = R(r) f``."""
@@ -138,13 +148,7 @@ def fig5_wrench(logs: Mapping[str, Any], out_dir: str | Path, *, stem: str = "fi
             w = wrench_in_base_frame(get_array(log, "x")[: len(t)], w)
         for j, ax in enumerate(axes.flat):
             ax.plot(t, w[:, j], color=_color(name, i), lw=1.0, label=_label(name))
-    for j, ax in enumerate(axes.flat):
-        unit = "N" if j < 3 else "N·m"
-        ax.set_ylabel(f"${names[j]}$ [{unit}]")
-        ax.grid(True, alpha=0.3)
-        if j >= 3:
-            ax.set_xlabel("time [s]")
-    axes[0, 0].legend(loc="best")
+    _label_grid(axes, names, ("N", "N·m"))
     where = "base frame" if frame == "base" else "sensor frame"
     fig.suptitle(f"External wrench acting at the end-effector ({where})")
     fig.tight_layout()
@@ -188,13 +192,7 @@ def fig6_log_coefficients(
             c = log_coefficients(v[idx])
             for j, ax in enumerate(axes.flat):
                 ax.plot(t[idx], c[:, j], ls=ls, lw=1.2, label=f"$2\\log\\,\\underline{{{lab}}}$")
-        for j, ax in enumerate(axes.flat):
-            unit = "rad" if j < 3 else "m"
-            ax.set_ylabel(f"${comps[j]}$ [{unit}]")
-            ax.grid(True, alpha=0.3)
-            if j >= 3:
-                ax.set_xlabel("time [s]")
-        axes[0, 0].legend(loc="best")
+        _label_grid(axes, comps, ("rad", "m"))
         fig.suptitle(f"{_label(name)}: rotation (first row) and translation (second row) of 2 log x")
         fig.tight_layout()
         paths += save_figure(fig, out_dir, f"{stem}_{str(name).lower()}")

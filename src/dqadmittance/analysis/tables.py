@@ -255,17 +255,7 @@ def table1(effects: Mapping[str, float] | None = None) -> pd.DataFrame:
     with the scale of ``total_*`` of :mod:`metrics`, which integrates over time in seconds).
     """
     eff = dict(MIN_INTERESTING_EFFECTS if effects is None else effects)
-    rows = []
-    for e, c in zip(ERROR_METRICS, CONTROL_METRICS, strict=True):
-        rows.append(
-            {
-                "error metric": METRIC_LABELS[e],
-                "δ (error)": float(eff[e]),
-                "control metric": METRIC_LABELS[c],
-                "δ (control)": float(eff[c]),
-            }
-        )
-    return pd.DataFrame(rows, index=pd.Index(["total", "mean", "max"], name="metric"))
+    return _error_control_layout(eff, "δ")
 
 
 def fligner_long(
@@ -384,19 +374,23 @@ def sample_size_table(
     return pd.DataFrame(rows)
 
 
+def _error_control_layout(values: Mapping[str, float], what: str) -> pd.DataFrame:
+    """Rows total/mean/max; columns: error metric, ``what`` (error), control metric, ``what`` (control)."""
+    rows = [
+        {
+            "error metric": METRIC_LABELS[e],
+            f"{what} (error)": float(values[e]),
+            "control metric": METRIC_LABELS[c],
+            f"{what} (control)": float(values[c]),
+        }
+        for e, c in zip(ERROR_METRICS, CONTROL_METRICS, strict=True)
+    ]
+    return pd.DataFrame(rows, index=pd.Index(["total", "mean", "max"], name="metric"))
+
+
 def paper_layout_table2(p_values: Mapping[str, float]) -> pd.DataFrame:
     """Table 2 layout: rows total/mean/max; error metric, p, control metric, p."""
-    rows = []
-    for e, c in zip(ERROR_METRICS, CONTROL_METRICS, strict=True):
-        rows.append(
-            {
-                "error metric": METRIC_LABELS[e],
-                "p (error)": float(p_values[e]),
-                "control metric": METRIC_LABELS[c],
-                "p (control)": float(p_values[c]),
-            }
-        )
-    return pd.DataFrame(rows, index=pd.Index(["total", "mean", "max"], name="metric"))
+    return _error_control_layout(p_values, "p")
 
 
 def paper_layout_pairwise(

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..validation import control_period
+from ..validation import control_period, positive_number
 from ..errors import InvalidInputError
 
 
@@ -30,12 +30,7 @@ class BackwardDifference:
             raise InvalidInputError(f"n must be >= 1, got {n}")
         Ts = control_period(Ts)
         if cutoff_hz is not None:
-            try:
-                cutoff_hz = float(cutoff_hz)
-            except (TypeError, ValueError):
-                raise InvalidInputError(f"cutoff_hz must be a positive frequency in Hz or None, got {cutoff_hz!r}") from None
-            if not (np.isfinite(cutoff_hz) and cutoff_hz > 0):
-                raise InvalidInputError(f"cutoff_hz must be a positive finite frequency in Hz or None, got {cutoff_hz}")
+            cutoff_hz = positive_number(cutoff_hz, "cutoff_hz", "frequency in Hz (or None)")
         self.n, self.Ts, self.cutoff_hz = int(n), Ts, cutoff_hz
         self.alpha = 0.0 if cutoff_hz is None else float(np.exp(-2.0 * np.pi * cutoff_hz * Ts))
         self.reset()
