@@ -18,6 +18,8 @@ import scipy.linalg
 from dqrobotics import DQ, P, conj, exp, haminus8, hamiplus8, log, vec4, vec6, vec8
 
 from . import dq as dqh
+from .compiled import BACKENDS
+from .compiled import admittance as _kernel
 from .validation import control_period
 from .errors import InvalidInputError, NonFiniteError
 
@@ -76,15 +78,31 @@ class Admittance:
         shortest_path: if True, the initial displacement is taken from the representative of
             ``x_c* x_d`` with non-negative real rotation part, removing the unwinding the paper
             admits to (Section 6). Default False (the paper).
+        backend: ``"compiled"`` (default: one Numba call per step, :mod:`dqadmittance.compiled`)
+            or ``"numpy"`` (the readable reference path below; the two are tested equal).
+
+    Attributes:
+        y, y_dot: the current state ``vec6 log(x_c* x_d)`` and its rate, shape (6,) (views).
     """
 
-    def __init__(self, M_d=PAPER_M_D, B_d=PAPER_B_D, K_d=PAPER_K_D, Ts: float = 0.005, shortest_path: bool = False):
+    def __init__(
+        self,
+        M_d=PAPER_M_D,
+        B_d=PAPER_B_D,
+        K_d=PAPER_K_D,
+        Ts: float = 0.005,
+        shortest_path: bool = False,
+        backend: str = "compiled",
+    ):
         self.M_d = spd_matrix(M_d, 6, "M_d")
         self.B_d = spd_matrix(B_d, 6, "B_d")
         self.K_d = spd_matrix(K_d, 6, "K_d")
         control_period(Ts)
         self.Ts = float(Ts)
         self.shortest_path = bool(shortest_path)
+        if backend not in BACKENDS:
+            raise InvalidInputError(f"backend must be one of {BACKENDS}, got {backend!r}")
+        self.backend = backend
         m_inv = np.linalg.inv(self.M_d)
         a = np.zeros((12, 12))
         a[:6, 6:] = np.eye(6)
@@ -97,13 +115,22 @@ class Admittance:
         big[:12, :12] = a * self.Ts
         big[:12, 12:] = b * self.Ts
         e = scipy.linalg.expm(big)
-        self._ad, self._bd = e[:12, :12], e[:12, 12:]
-        self._m_inv = m_inv
+        self._ad, self._bd = np.ascontiguousarray(e[:12, :12]), np.ascontiguousarray(e[:12, 12:])
+        self._m_inv = np.ascontiguousarray(m_inv)
         self._a = a
-        self.y = np.zeros(6)
-        self.y_dot = np.zeros(6)
+        self._a_low = np.ascontiguousarray(a[6:])
+        self._state = np.zeros(12)  # [y; ẏ]
         self._x_c = DQ([1.0, 0, 0, 0, 0, 0, 0, 0])
+        self._x_c_vec = vec8(self._x_c).copy()
         self._sign = 1.0
+
+    @property
+    def y(self) -> np.ndarray:
+        return self._state[:6]
+
+    @property
+    def y_dot(self) -> np.ndarray:
+        return self._state[6:]
 
     def reset(self, x_d: DQ, x_c0: DQ) -> None:
         """Start from ``x_c(0) = x_c0`` at rest (``ẏ = 0``): ``y = vec6 log(x_c0* x_d)``."""
@@ -114,9 +141,10 @@ class Admittance:
             # x_c(0) = x_c0 (same DQ sign as the robot's pose) and ends at −x_d (= pose x_d)
             x_dc = -1.0 * x_dc
             self._sign = -1.0
-        self.y = vec6(log(x_dc)).copy()
-        self.y_dot = np.zeros(6)
+        self._state = np.zeros(12)
+        self._state[:6] = vec6(log(x_dc))
         self._x_c = x_c0
+        self._x_c_vec = np.array(vec8(x_c0), dtype=float)
 
     def step(self, x_d: DQ, x_d_dot, x_d_ddot, wrench_eff, r_eff: DQ) -> CompliantReference:
         """One control period: returns x_c, ẋ_c, ẍ_c now and advances y, ẏ by Ts.
@@ -131,7 +159,24 @@ class Admittance:
             raise InvalidInputError(f"wrench_eff must have shape (6,), got {w.shape}")
         if not math.isfinite(float(w @ w)) and not np.isfinite(w).all():
             raise NonFiniteError("wrench", w)
-        y, y_dot = self.y, self.y_dot
+        x_d_dot = np.asarray(x_d_dot, dtype=float)
+        x_d_ddot = np.asarray(x_d_ddot, dtype=float)
+        if x_d_dot.shape != (8,) or x_d_ddot.shape != (8,):
+            raise InvalidInputError(f"x_d_dot and x_d_ddot must have shape (8,), got {x_d_dot.shape} and {x_d_ddot.shape}")
+        if self.backend == "compiled":
+            xc, wrench_c, old = _kernel.admittance_step(
+                self._state, self._sign, vec8(x_d), x_d_dot, x_d_ddot, self._x_c_vec[:4], vec4(r_eff), w,
+                self._a_low, self._m_inv, self._ad, self._bd,
+            )
+            x_c_vec = xc[0]
+            x_c = DQ(x_c_vec)
+            self._x_c, self._x_c_vec = x_c, x_c_vec
+            return CompliantReference(x_c, x_c_vec, xc[1], xc[2], old[:6], old[6:], wrench_c)
+        return self._step_numpy(x_d, x_d_dot, x_d_ddot, w, r_eff)
+
+    def _step_numpy(self, x_d: DQ, x_d_dot, x_d_ddot, w, r_eff: DQ) -> CompliantReference:
+        """The reference implementation of :meth:`step` (``backend="numpy"``)."""
+        y, y_dot = self.y.copy(), self.y_dot.copy()
         # wrench in the compliant frame: r_eff^c = r_c* r_eff (eq. after 18)
         wrench_c = _rotate_wrench(vec4(conj(P(self._x_c)) * r_eff), w)
         gamma = _gamma_log(y, wrench_c)
@@ -144,18 +189,15 @@ class Admittance:
         sign = self._sign
         prods = (sign * hamiplus8(x_d)) @ xdc_conj  # x_d x_dc*, x_d ẋ_dc*, x_d ẍ_dc*
         x_c_vec, x_c_dot, x_c_ddot = prods[:, 0], prods[:, 1], prods[:, 2]
-        x_d_dot = np.asarray(x_d_dot, dtype=float)
-        x_d_ddot = np.asarray(x_d_ddot, dtype=float)
         if float(x_d_dot @ x_d_dot + x_d_ddot @ x_d_ddot) != 0.0:  # a moving x_d
             hm = sign * haminus8(DQ(xdc_conj[:, 0]))
             x_c_dot = x_c_dot + hm @ x_d_dot
             x_c_ddot = x_c_ddot + hm @ x_d_ddot + 2.0 * sign * (hamiplus8(DQ(x_d_dot)) @ xdc_conj[:, 1])
         x_c = DQ(x_c_vec)
-        ref = CompliantReference(x_c, x_c_vec, x_c_dot, x_c_ddot, y.copy(), y_dot.copy(), wrench_c)
+        ref = CompliantReference(x_c, x_c_vec, x_c_dot, x_c_ddot, y, y_dot, wrench_c)
         # advance the state exactly over Ts with Γ held
-        state = self._ad @ state + self._bd @ gamma
-        self.y, self.y_dot = state[:6], state[6:]
-        self._x_c = x_c
+        self._state = self._ad @ state + self._bd @ gamma
+        self._x_c, self._x_c_vec = x_c, x_c_vec
         return ref
 
     @property

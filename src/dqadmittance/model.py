@@ -14,6 +14,7 @@ import pinocchio as pin
 from dqrobotics import DQ, E_, k_, vec8
 from dqrobotics.robot_modeling import DQ_SerialManipulatorDH
 
+from .compiled.linalg import symmetrize_upper as _symmetrize_upper
 from .errors import InvalidInputError
 from .robots.mjcf import MjcfExtras, build_mjcf
 from .robots.params import RobotParams, _positive_vector
@@ -111,8 +112,7 @@ class RobotModel:
         kin = self.kinematics
         x = kin.fkm(q)
         model, data = self.pin_model, self.pin_data
-        M = pin.crba(model, data, q).copy()
-        M[self._lower] = M.T[self._lower]  # crba fills the upper triangle
+        M = _symmetrize_upper(pin.crba(model, data, q).copy())  # crba fills the upper triangle
         C = pin.computeCoriolisMatrix(model, data, q, dq).copy()
         g = pin.computeGeneralizedGravity(model, data, q).copy()
         return ModelTerms(
@@ -131,9 +131,7 @@ class RobotModel:
 
     def mass_matrix(self, q) -> np.ndarray:
         """Symmetric M(q), shape (n, n)."""
-        M = pin.crba(self.pin_model, self.pin_data, _check_joint_vector(q, self.n, "q")).copy()
-        M[self._lower] = M.T[self._lower]
-        return M
+        return _symmetrize_upper(pin.crba(self.pin_model, self.pin_data, _check_joint_vector(q, self.n, "q")).copy())
 
     def gravity(self, q) -> np.ndarray:
         """g(q) [N m], shape (n,)."""

@@ -18,6 +18,7 @@ from scipy.linalg.lapack import dgesvd as _dgesvd
 from scipy.linalg.lapack import dsyevd as _dsyevd
 
 from ..admittance import CompliantReference
+from ..compiled import BACKENDS
 from ..validation import control_period
 from ..errors import InvalidInputError, NonFiniteError
 from ..model import ModelTerms
@@ -89,6 +90,9 @@ class InnerController(ABC):
             paper [1, 1, 1, 1, 0.06, 0.06, 0.06, 0.06].
         null_space_damping: optional joint damping [N m s/rad] projected on the null space of J
             (``−k (I − J⁺J) q̇``); 0 (default) is the paper (no null-space term).
+        backend: ``"compiled"`` (default: the whole law in one Numba call,
+            :mod:`dqadmittance.compiled.inner`) or ``"numpy"`` (the readable reference path,
+            :meth:`_torque`; the two are tested equal).
     """
 
     name = "base"
@@ -104,7 +108,11 @@ class InnerController(ABC):
         K_Iq=PAPER_KI_Q,
         integral_limit=PAPER_INTEGRAL_LIMIT,
         null_space_damping: float = 0.0,
+        backend: str = "compiled",
     ):
+        if backend not in BACKENDS:
+            raise InvalidInputError(f"backend must be one of {BACKENDS}, got {backend!r}")
+        self.backend = backend
         if int(n) != n or n < 1:
             raise InvalidInputError(f"n must be a positive integer, got {n}")
         control_period(Ts)
@@ -122,6 +130,7 @@ class InnerController(ABC):
         self.null_space_damping = float(null_space_damping)
         self.integral = np.zeros(8)
         self._kq_stack = np.vstack([np.diag(self.K_Pq), np.diag(self.K_Dq), np.diag(self.K_Iq)]).T  # (n, 3)
+        self._kp, self._kd, self._ki = (np.ascontiguousarray(np.diag(K)) for K in (self.K_Pq, self.K_Dq, self.K_Iq))
 
     def reset(self) -> None:
         """Clear the integral (and any adaptive state)."""
@@ -171,15 +180,27 @@ class InnerController(ABC):
         if q.shape != (self.n,) or dq.shape != (self.n,):
             raise InvalidInputError(f"q and dq must have shape ({self.n},), got {q.shape} and {dq.shape}")
         checks = (("q", q), ("dq", dq), ("x_c", ref.x_c_vec), ("x_c_dot", ref.x_c_dot), ("x_c_ddot", ref.x_c_ddot), ("wrench", ref.wrench_c))
-        # one cheap test (a sum of squares is finite iff every entry is, barring overflow);
-        # the per-array test only to name the offender
-        if not math.isfinite(sum(float(arr @ arr) for _, arr in checks)):
-            for what, arr in checks:
-                _check_finite(arr, what, step)
-        J_pinv = pinv(terms.J)
-        tau, diag = self._torque(q, dq, ref, terms, J_pinv)
-        if self.null_space_damping:
-            tau = tau - self.null_space_damping * (dq - J_pinv @ (terms.J @ dq))
+        if self.backend == "compiled":
+            # the kernel checks its inputs before touching any state (q is read only through
+            # the model terms); the per-array test only to name the offender
+            if not math.isfinite(float(q @ q)):
+                _check_finite(q, "q", step)
+            out = self._torque_compiled(dq, ref, terms)
+            if out is None:
+                for what, arr in checks:
+                    _check_finite(arr, what, step)
+                raise NonFiniteError("controller input", dq, step)  # pragma: no cover - the kernel's test is exact
+            tau, diag = out
+        else:
+            # one cheap test (a sum of squares is finite iff every entry is, barring overflow);
+            # the per-array test only to name the offender
+            if not math.isfinite(sum(float(arr @ arr) for _, arr in checks)):
+                for what, arr in checks:
+                    _check_finite(arr, what, step)
+            J_pinv = pinv(terms.J)
+            tau, diag = self._torque(q, dq, ref, terms, J_pinv)
+            if self.null_space_damping:
+                tau = tau - self.null_space_damping * (dq - J_pinv @ (terms.J @ dq))
         if not math.isfinite(float(tau @ tau)):
             _check_finite(tau, "torque", step)
             raise NonFiniteError("torque (overflow)", tau, step)
@@ -187,7 +208,12 @@ class InnerController(ABC):
 
     @abstractmethod
     def _torque(self, q, dq, ref, terms, J_pinv) -> tuple[np.ndarray, dict]:
-        """The control law; returns (τ, diagnostics)."""
+        """The control law, NumPy reference path; returns (τ, diagnostics)."""
+
+    @abstractmethod
+    def _torque_compiled(self, dq, ref, terms) -> tuple[np.ndarray, dict] | None:
+        """The control law incl. the null-space term, one compiled call; returns (τ, diagnostics),
+        or None (nothing updated) if an input is not finite."""
 
 
 def condition_number(M: np.ndarray) -> float:

@@ -34,7 +34,8 @@ import numpy as np
 from scipy.linalg.lapack import dsyevd as _dsyevd
 
 from ..errors import InvalidInputError
-from .base import InnerController, diagonal_gain
+from ..compiled import inner as _kernel
+from .base import PINV_RCOND, InnerController, diagonal_gain
 
 PAPER_ALPHA = 0.5
 PAPER_L = 0.1
@@ -80,14 +81,15 @@ class TAC(InnerController):
         if not (np.isfinite(alpha) and alpha > 0):
             raise InvalidInputError(f"alpha must be a positive finite value in 1/s, got {alpha}")
         self.alpha = float(alpha)
-        self.L = np.diag(diagonal_gain(L, self.n, "L"))
-        self.Lambda = np.diag(diagonal_gain(Lambda, self.n, "Lambda"))
+        self.L = np.diag(diagonal_gain(L, self.n, "L")).copy()
+        self.Lambda = np.diag(diagonal_gain(Lambda, self.n, "Lambda")).copy()
         a0 = np.asarray(a_hat0, dtype=float)
         if a0.shape != (self.n,) or not np.all(np.isfinite(a0)) or np.any(a0 < 0):
             raise InvalidInputError(f"a_hat0 must be {self.n} finite non-negative values, got {a_hat0}")
         self.a_hat0 = a0.copy()
         self.a_hat = a0.copy()
         self._i = np.arange(self.n, dtype=float)
+        self._fig3 = projection == "fig3"
 
     def reset(self) -> None:
         super().reset()
@@ -148,5 +150,24 @@ class TAC(InnerController):
             "beta_max": float(beta_max),
             "projected": projected,
             "bounds_valid": bounds_valid,
+        }
+        return tau, diag
+
+    def _torque_compiled(self, dq, ref, terms):
+        ok, tau, cond_m, cond_md, a_old, beta_min, beta_max, projected, valid = _kernel.tac_step(
+            dq, terms.x_vec, terms.J, terms.J_dot, terms.M, terms.C, terms.g, ref.x_c_vec, ref.x_c_dot,
+            ref.x_c_ddot, ref.wrench_c, self.integral, self.integral_limit, self.Ts, self._kp, self._kd, self._ki,
+            PINV_RCOND, self.null_space_damping, self.a_hat, self.alpha, self.L, self.Lambda, self._fig3,
+        )
+        if not ok:
+            return None
+        diag = {
+            "cond_M": cond_m,
+            "cond_MD": cond_md,
+            "a_hat": a_old,
+            "beta_min": beta_min,
+            "beta_max": beta_max,
+            "projected": projected,
+            "bounds_valid": valid,
         }
         return tau, diag

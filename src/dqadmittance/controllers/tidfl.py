@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import InnerController, condition_number
+from ..compiled import inner as _kernel
+from .base import PINV_RCOND, InnerController, condition_number
 
 
 class TIDFL(InnerController):
@@ -19,3 +20,11 @@ class TIDFL(InnerController):
         a_q = J_pinv @ (a_x - terms.J_dot @ dq)
         tau = terms.M @ a_q + terms.C @ dq + terms.g
         return tau, {"cond_M": condition_number(terms.M)}
+
+    def _torque_compiled(self, dq, ref, terms):
+        ok, tau, cond_m = _kernel.tidfl_step(
+            dq, terms.x_vec, terms.J, terms.J_dot, terms.M, terms.C, terms.g, ref.x_c_vec, ref.x_c_dot,
+            ref.x_c_ddot, ref.wrench_c, self.integral, self.integral_limit, self.Ts, self._kp, self._kd, self._ki,
+            PINV_RCOND, self.null_space_damping,
+        )
+        return (tau, {"cond_M": cond_m}) if ok else None

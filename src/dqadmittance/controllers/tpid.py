@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from .base import InnerController, condition_number
+from ..compiled import inner as _kernel
+from .base import PINV_RCOND, InnerController, condition_number
 
 
 class TPID(InnerController):
@@ -15,3 +16,11 @@ class TPID(InnerController):
         a_x, _, _ = self.task_acceleration(ref, terms, dq, J_pinv)
         tau = J_pinv @ a_x + terms.g
         return tau, {"cond_M": condition_number(terms.M)}
+
+    def _torque_compiled(self, dq, ref, terms):
+        ok, tau, cond_m = _kernel.tpid_step(
+            dq, terms.x_vec, terms.J, terms.M, terms.g, ref.x_c_vec, ref.x_c_dot, ref.x_c_ddot, ref.wrench_c,
+            self.integral, self.integral_limit, self.Ts, self._kp, self._kd, self._ki,
+            PINV_RCOND, self.null_space_damping,
+        )
+        return (tau, {"cond_M": cond_m}) if ok else None

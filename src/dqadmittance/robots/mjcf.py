@@ -68,6 +68,9 @@ def build_mjcf(
         integrator: MuJoCo integrator name (``"RK4"``, ``"Euler"``, ``"implicit"``,
             ``"implicitfast"``).
         extras: XML fragments for the testbed.
+
+    No geom of the arm, tool or payload collides (``contype = conaffinity = 0``), so collision
+    detection is switched off altogether (``<flag contact="disable"/>``: no broad phase per step).
     """
     n = params.n
     arm = _positive_vector(armature, n, "armature", allow_zero=True)
@@ -110,7 +113,7 @@ def build_mjcf(
     )
     return f"""<mujoco model="{params.name}">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="{timestep:.17g}" integrator="{integrator}" gravity="0 0 -9.81"/>
+  <option timestep="{timestep:.17g}" integrator="{integrator}" gravity="0 0 -9.81"><flag contact="disable"/></option>
   <visual><global offwidth="960" offheight="720"/></visual>
   <default>
     <default class="link"><geom size="0.06" contype="0" conaffinity="0" rgba="1 0.45 0.1 1" mass="0"/></default>

@@ -35,10 +35,13 @@ so a payload of mass m at rest reads ``f = R_sᵀ m g`` (−4.3 N along the worl
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 import mujoco
 
+from ..compiled import testbed as _kernel
 from ..validation import control_period
 from ..errors import DivergenceError, InvalidInputError
 from ..model import MjcfExtras, RobotModel
@@ -144,6 +147,7 @@ class MujocoPlant(Plant):
         fa = m.sensor_adr[m.sensor("ft_force").id]
         ta = m.sensor_adr[m.sensor("ft_torque").id]
         self._fsl, self._tsl = slice(fa, fa + 3), slice(ta, ta + 3)
+        self._fa, self._ta = int(fa), int(ta)
         self._g = m.opt.gravity.copy()
         self._tool_weight = cfg.tool_mass * self._g
         self._tool_com = np.array([0.0, 0.0, 0.5 * cfg.tool_height])
@@ -152,12 +156,21 @@ class MujocoPlant(Plant):
         self._noisy_ft = bool(np.any(self._ft_std > 0))
         fc = cfg.ft_filter_hz
         self._ft_alpha = 0.0 if fc == 0 else float(np.exp(-2.0 * np.pi * fc * Ts))
-        self._w_filt = None
+        self._w_filt = np.zeros(6)
+        self._filt_started = False
+        self._enc_noise, self._enc_res = float(cfg.encoder_noise), float(cfg.encoder_resolution)
+        self._n_normals = (self.n if cfg.encoder_noise > 0 else 0) + (6 if self._noisy_ft else 0)
+        self._no_normals = np.zeros(0)
+        self._opt = m.opt
         if payload is not None:
             self._pid = m.body(PAYLOAD_BODY).id
             self._pgeom = m.geom("payload").id
             self._payload_inertia = m.body_inertia[self._pid].copy()
         self._bad_idx = np.array([int(w) for w in _BAD_WARNINGS])
+        lo, hi = int(self._bad_idx.min()), int(self._bad_idx.max()) + 1
+        if hi - lo != len(_BAD_WARNINGS):  # pragma: no cover - MuJoCo's enum keeps them adjacent
+            raise RuntimeError("MuJoCo's BADQPOS/BADQVEL/BADQACC warnings are not adjacent")
+        self._bad_slice = slice(lo, hi)
         self._sensor_flag = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
         m.opt.disableflags |= self._sensor_flag  # sensors are evaluated only in measure()
         self._rng = np.random.default_rng(self.seed)
@@ -195,12 +208,17 @@ class MujocoPlant(Plant):
         if dq0.shape != (self.n,) or not np.all(np.isfinite(dq0)):
             raise InvalidInputError(f"dq0 must be finite with shape ({self.n},), got {dq0}")
         mujoco.mj_resetData(self.model, self.data)
+        d = self.data
+        # views into MjData (valid for its lifetime), read every step
+        self._warnings = d.warning.number
+        self._qpos, self._qvel, self._ctrl = d.qpos, d.qvel, d.ctrl
+        self._xmat, self._sensordata = d.site_xmat, d.sensordata
         self.data.qpos[:] = q0
         self.data.qvel[:] = dq0
         self._steps = 0
         self._rng = np.random.default_rng(self.seed)
         self._attached = None
-        self._w_filt = None
+        self._filt_started = False
         self._sync_payload()
         mujoco.mj_forward(self.model, self.data)
         # until the first apply() the arm is held still (as by the controller before the trial):
@@ -212,61 +230,45 @@ class MujocoPlant(Plant):
         return self._steps * self.Ts
 
     def measure(self) -> Measurement:
-        m, d = self.model, self.data
         self._sync_payload()
-        m.opt.disableflags &= ~self._sensor_flag
-        mujoco.mj_forward(m, d)
-        m.opt.disableflags |= self._sensor_flag
-        cfg = self.config
-        # encoders
-        q = d.qpos[: self.n].copy()
-        if cfg.encoder_noise > 0:
-            q += cfg.encoder_noise * self._rng.standard_normal(self.n)
-        if cfg.encoder_resolution > 0:
-            q = cfg.encoder_resolution * np.round(q / cfg.encoder_resolution)
-        # F/T: environment on the effector, sensor frame, tool weight removed (module docstring)
-        R = d.site_xmat[self._site].reshape(3, 3)
-        f_tool = R.T @ self._tool_weight
-        s = d.sensordata
-        w = np.empty(6)
-        w[:3] = -s[self._fsl] - f_tool
-        c = self._tool_com[2]  # the tool's CoM lies on the flange z axis: c × f = c (−f_y, f_x, 0)
-        w[3:] = -s[self._tsl]
-        w[3] += c * f_tool[1]
-        w[4] -= c * f_tool[0]
-        self.last_true_wrench = w.copy()
-        w += self._bias
-        if self._noisy_ft:
-            w += self._ft_std * self._rng.standard_normal(6)
-        a = self._ft_alpha
-        if a:
-            w = w if self._w_filt is None else a * self._w_filt + (1.0 - a) * w
-            self._w_filt = w
-            w = w.copy()
-        return Measurement(self.time, q, w)
+        opt = self._opt
+        opt.disableflags &= ~self._sensor_flag
+        mujoco.mj_forward(self.model, self.data)
+        opt.disableflags |= self._sensor_flag
+        # encoders; F/T: environment on the effector, sensor frame, tool weight removed (module
+        # docstring), bias, noise and low-pass — one compiled call
+        normals = self._rng.standard_normal(self._n_normals) if self._n_normals else self._no_normals
+        q, w, w_true = _kernel.read_sensors(
+            self._qpos, self.n, self._enc_noise, self._enc_res, self._xmat[self._site], self._sensordata,
+            self._fa, self._ta, self._tool_weight, self._tool_com[2], self._bias, self._ft_std, normals,
+            self._ft_alpha, self._w_filt, self._filt_started,
+        )
+        self._filt_started = True
+        self.last_true_wrench = w_true
+        return Measurement(self._steps * self.Ts, q, w)
 
     def apply(self, tau) -> np.ndarray:
         tau = np.asarray(tau, dtype=float)
         if tau.shape != (self.n,):
             raise InvalidInputError(f"tau must have shape ({self.n},), got {tau.shape}")
-        if not np.isfinite(tau).all():
+        if not math.isfinite(float(tau @ tau)) and not np.isfinite(tau).all():
             raise DivergenceError(f"non-finite torque {tau}", self._steps)
         tau = np.minimum(np.maximum(tau, -self.tau_max), self.tau_max)
         self._sync_payload()
         d = self.data
-        d.ctrl[:] = tau
+        self._ctrl[:] = tau
         mujoco.mj_step(self.model, d, nstep=self.substeps)
         self._steps += 1
         # MuJoCo resets the state itself on a NaN/huge qpos, qvel or qacc: its warning counters
         # are the reliable signal (a finite check on the state afterwards would miss the reset).
-        counts = d.warning.number[self._bad_idx]
-        if counts.any():
+        if self._warnings[self._bad_slice].any():
+            counts = d.warning.number[self._bad_idx]
             names = [mujoco.mjtWarning(int(i)).name for i, c in zip(self._bad_idx, counts) if c]
             raise DivergenceError(f"MuJoCo warning {', '.join(names)}: the simulation is unstable", self._steps)
         return tau
 
     def true_state(self) -> tuple[np.ndarray, np.ndarray]:
-        return self.data.qpos[: self.n].copy(), self.data.qvel[: self.n].copy()
+        return self._qpos[: self.n].copy(), self._qvel[: self.n].copy()
 
 
 __all__ = ["MujocoPlant", "PAYLOAD_BODY", "SENSOR_SITE", "TOOL_BODY", "testbed_extras"]

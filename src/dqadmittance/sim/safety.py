@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..compiled import testbed as _kernel
 from ..validation import positive_number
 from ..errors import DivergenceError, InvalidInputError
 
@@ -74,34 +75,34 @@ class Safety:
         tau = np.asarray(tau, dtype=float)
         if tau.shape != (self.n,):
             raise InvalidInputError(f"tau must have shape ({self.n},), got {tau.shape}")
-        if not np.isfinite(tau).all():
+        out, clipped, finite = _kernel.saturate(tau, self.tau_max, self.saturated_per_joint)
+        if not finite:
             raise DivergenceError(f"non-finite torque command {tau}", step)
-        out = np.minimum(np.maximum(tau, -self.tau_max), self.tau_max)
-        clipped = out != tau
-        self.last_saturated = bool(clipped.any())
-        if self.last_saturated:
+        self.last_saturated = clipped
+        if clipped:
             self.saturated_steps += 1
-            self.saturated_per_joint += clipped
         return out
 
     def check(self, q, dq, step: int = -1) -> None:
         """Monitor the (true) state; raise :class:`DivergenceError` if it is non-finite or too fast."""
-        if not (np.isfinite(q).all() and np.isfinite(dq).all()):
+        q = np.asarray(q, dtype=float)
+        dq = np.asarray(dq, dtype=float)
+        if q.shape != (self.n,) or dq.shape != (self.n,):
+            raise InvalidInputError(f"q and dq must have shape ({self.n},), got {q.shape} and {dq.shape}")
+        finite, r, j, at_limit = _kernel.monitor(q, dq, self._inv_qd_max, self.q_min, self.q_max, LIMIT_MARGIN)
+        if not finite:
             raise DivergenceError("non-finite joint state", step)
-        ratio = np.abs(dq) * self._inv_qd_max
-        r = float(ratio.max())
         if r > self.max_speed_ratio:
             self.max_speed_ratio = r
         if r > 1.0:
             self.overspeed_steps += 1
             if r > self.speed_bound_factor:
-                j = int(ratio.argmax())
                 raise DivergenceError(
                     f"joint {j + 1} speed {dq[j]:.3g} rad/s beyond the bound {self.speed_bound[j]:.3g} rad/s "
                     f"({self.speed_bound_factor:g} x the limit)",
                     step,
                 )
-        if ((q <= self.q_min + LIMIT_MARGIN) | (q >= self.q_max - LIMIT_MARGIN)).any():
+        if at_limit:
             self.limit_steps += 1
 
     def summary(self) -> dict:

@@ -390,7 +390,7 @@ def run_trial(
         "d": np.empty(T),
     }
     log_q, log_dq, log_qt, log_tc, log_ta = L["q"], L["dq"], L["q_true"], L["tau_cmd"], L["tau_applied"]
-    log_x, log_xc, log_w, log_wc, log_d = L["x"], L["x_c"], L["wrench_eff"], L["wrench_c"], L["d"]
+    log_x, log_xc, log_w, log_wc = L["x"], L["x_c"], L["wrench_eff"], L["wrench_c"]
     diag: dict[str, np.ndarray] = {}
     zero8 = np.zeros(8)
     rows = 0
@@ -402,22 +402,26 @@ def run_trial(
 
         bar = tqdm(total=T, unit="step", desc=f"{spec.controller} {plant_name}", mininterval=0.5, leave=False)
     chunk = 200
+    diag_rows: list[tuple[str, np.ndarray]] = []  # (controller's key, log array)
+    q_true = the_plant.true_state()[0]
     try:
         for k in range(T):
             if k:
                 meas = the_plant.measure()
             q, dq, _ = estimator.update(meas.q)
-            q_true = the_plant.true_state()[0]
             terms = model.terms(q, dq)
             ref = admittance.step(x_d, zero8, zero8, meas.wrench, P(terms.x))
             cmd = controller.step(q, dq, ref, terms, k)
             tau = safety.filter(cmd.tau, k)
-            if not diag:
+            if not diag_rows:
                 for key, value in cmd.diagnostics.items():
                     v = np.asarray(value)
-                    diag["diag_" + key] = np.zeros((T,) + v.shape, dtype=bool if v.dtype == bool else float)
-            for key, value in cmd.diagnostics.items():
-                diag["diag_" + key][k] = value
+                    arr = np.zeros((T,) + v.shape, dtype=bool if v.dtype == bool else float)
+                    diag["diag_" + key] = arr
+                    diag_rows.append((key, arr))
+            values = cmd.diagnostics
+            for key, arr in diag_rows:
+                arr[k] = values[key]
             log_q[k] = meas.q
             log_dq[k] = dq
             log_qt[k] = q_true
@@ -427,11 +431,10 @@ def run_trial(
             log_xc[k] = ref.x_c_vec
             log_w[k] = meas.wrench
             log_wc[k] = ref.wrench_c
-            log_d[k] = np.linalg.norm(terms.x_vec - ref.x_c_vec)
             rows = k + 1
             the_plant.apply(tau)
-            q_new, dq_new = the_plant.true_state()
-            safety.check(q_new, dq_new, k + 1)
+            q_true, dq_true = the_plant.true_state()
+            safety.check(q_true, dq_true, k + 1)
             if bar is not None and rows % chunk == 0:
                 bar.update(chunk)
     except (DivergenceError, NonFiniteError) as err:
@@ -445,6 +448,8 @@ def run_trial(
             bar.update(rows - bar.n)
             bar.close()
 
+    # d(t) = ‖vec8(x − x_c)‖, for all logged steps at once
+    L["d"][:rows] = np.linalg.norm(log_x[:rows] - log_xc[:rows], axis=1)
     arrays = {key: value[:rows] for key, value in L.items()}
     for key, value in diag.items():
         arrays[key] = value[:rows]

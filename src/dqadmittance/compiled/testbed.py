@@ -1,0 +1,122 @@
+"""Compiled (Numba) per-step helpers of the simulated testbed: the F/T reading of
+:class:`~dqadmittance.sim.mujoco_plant.MujocoPlant` and the checks of
+:class:`~dqadmittance.sim.safety.Safety` — a handful of 3- to 7-element operations each, which
+cost more as separate NumPy calls than as one compiled one.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def ft_wrench(xmat, sensordata, fa, ta, tool_weight, c):
+    """Wrench of the environment on the effector, sensor frame, the tool's weight removed:
+    ``ς = −[f_s; τ_s] − [Rᵀ m_tool g; c × Rᵀ m_tool g]`` with the tool's CoM at ``(0, 0, c)``.
+
+    Args:
+        xmat: the sensor site's rotation, row-major (9,) (MuJoCo ``site_xmat`` row).
+        sensordata: MuJoCo's sensor array; fa, ta: addresses of the force and torque sensors.
+        tool_weight: m_tool g in the world frame (3,) [N]; c: CoM height on the flange z [m].
+    """
+    f0 = xmat[0] * tool_weight[0] + xmat[3] * tool_weight[1] + xmat[6] * tool_weight[2]
+    f1 = xmat[1] * tool_weight[0] + xmat[4] * tool_weight[1] + xmat[7] * tool_weight[2]
+    f2 = xmat[2] * tool_weight[0] + xmat[5] * tool_weight[1] + xmat[8] * tool_weight[2]
+    w = np.empty(6)
+    w[0] = -sensordata[fa] - f0
+    w[1] = -sensordata[fa + 1] - f1
+    w[2] = -sensordata[fa + 2] - f2
+    # c × f = c (−f_y, f_x, 0)
+    w[3] = -sensordata[ta] + c * f1
+    w[4] = -sensordata[ta + 1] - c * f0
+    w[5] = -sensordata[ta + 2]
+    return w
+
+
+@njit(cache=True)
+def saturate(tau, tau_max, per_joint):
+    """(τ clipped to ±τ_max (new array), any clipped, τ finite); ``per_joint`` counts the
+    clipped joints in place. A non-finite τ is returned unclipped and counts nothing."""
+    n = tau.shape[0]
+    out = np.empty(n)
+    finite = True
+    for i in range(n):
+        if not math.isfinite(tau[i]):
+            finite = False
+    if not finite:
+        return tau.copy(), False, False
+    any_clipped = False
+    for i in range(n):
+        v = tau[i]
+        hi = tau_max[i]
+        if v > hi:
+            out[i] = hi
+        elif v < -hi:
+            out[i] = -hi
+        else:
+            out[i] = v
+            continue
+        any_clipped = True
+    if any_clipped:
+        for i in range(n):
+            if out[i] != tau[i]:
+                per_joint[i] += 1
+    return out, any_clipped, True
+
+
+@njit(cache=True)
+def monitor(q, dq, inv_qd_max, q_min, q_max, margin):
+    """(state finite, max |q̇ᵢ|/q̇_max,i, its joint, any joint within ``margin`` of a limit)."""
+    finite = True
+    ratio, worst, at_limit = 0.0, 0, False
+    for i in range(q.shape[0]):
+        if not (math.isfinite(q[i]) and math.isfinite(dq[i])):
+            finite = False
+            continue
+        r = abs(dq[i]) * inv_qd_max[i]
+        if r > ratio:
+            ratio, worst = r, i
+        if q[i] <= q_min[i] + margin or q[i] >= q_max[i] - margin:
+            at_limit = True
+    return finite, ratio, worst, at_limit
+
+
+@njit(cache=True)
+def read_sensors(qpos, n, enc_noise, enc_res, xmat, sensordata, fa, ta, tool_weight, c, bias, ft_std, normals, alpha, w_filt, filt_started):
+    """One reading of the encoders and the F/T sensor (see
+    :meth:`~dqadmittance.sim.mujoco_plant.MujocoPlant.measure`).
+
+    ``normals`` holds the standard normal draws of this reading: the first n for the encoders
+    (if ``enc_noise > 0``), the next 6 for the F/T sensor (if any ``ft_std > 0``). The F/T
+    low-pass state ``w_filt`` (6,) is updated in place when ``alpha > 0``.
+
+    Returns:
+        (q (n,) [rad], the F/T reading (6,), the noise-free, unfiltered wrench (6,)).
+    """
+    q = qpos[:n].copy()
+    k = 0
+    if enc_noise > 0.0:
+        for i in range(n):
+            q[i] += enc_noise * normals[i]
+        k = n
+    if enc_res > 0.0:
+        for i in range(n):
+            q[i] = enc_res * np.rint(q[i] / enc_res)
+    w_true = ft_wrench(xmat, sensordata, fa, ta, tool_weight, c)
+    w = w_true + bias
+    noisy = False
+    for i in range(6):
+        if ft_std[i] > 0.0:
+            noisy = True
+    if noisy:
+        for i in range(6):
+            w[i] += ft_std[i] * normals[k + i]
+    if alpha > 0.0:
+        if filt_started:
+            for i in range(6):
+                w[i] = alpha * w_filt[i] + (1.0 - alpha) * w[i]
+        w_filt[:] = w
+    return q, w, w_true
