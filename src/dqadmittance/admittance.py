@@ -120,9 +120,12 @@ class Admittance:
         self._a = a
         self._a_low = np.ascontiguousarray(a[6:])
         self._state = np.zeros(12)  # [y; ẏ]
-        self._x_c = DQ([1.0, 0, 0, 0, 0, 0, 0, 0])
-        self._x_c_vec = vec8(self._x_c).copy()
+        self._x_c_vec = np.array([1.0, 0, 0, 0, 0, 0, 0, 0])  # the last x_c (updated in place)
         self._sign = 1.0
+
+    @property
+    def _x_c(self) -> DQ:
+        return DQ(self._x_c_vec)
 
     @property
     def y(self) -> np.ndarray:
@@ -143,8 +146,7 @@ class Admittance:
             self._sign = -1.0
         self._state = np.zeros(12)
         self._state[:6] = vec6(log(x_dc))
-        self._x_c = x_c0
-        self._x_c_vec = np.array(vec8(x_c0), dtype=float)
+        self._x_c_vec[:] = vec8(x_c0)
 
     def step(self, x_d: DQ, x_d_dot, x_d_ddot, wrench_eff, r_eff: DQ) -> CompliantReference:
         """One control period: returns x_c, ẋ_c, ẍ_c now and advances y, ẏ by Ts.
@@ -165,13 +167,11 @@ class Admittance:
             raise InvalidInputError(f"x_d_dot and x_d_ddot must have shape (8,), got {x_d_dot.shape} and {x_d_ddot.shape}")
         if self.backend == "compiled":
             xc, wrench_c, old = _kernel.admittance_step(
-                self._state, self._sign, vec8(x_d), x_d_dot, x_d_ddot, self._x_c_vec[:4], vec4(r_eff), w,
+                self._state, self._sign, vec8(x_d), x_d_dot, x_d_ddot, self._x_c_vec, vec4(r_eff), w,
                 self._a_low, self._m_inv, self._ad, self._bd,
             )
             x_c_vec = xc[0]
-            x_c = DQ(x_c_vec)
-            self._x_c, self._x_c_vec = x_c, x_c_vec
-            return CompliantReference(x_c, x_c_vec, xc[1], xc[2], old[:6], old[6:], wrench_c)
+            return CompliantReference(DQ(x_c_vec), x_c_vec, xc[1], xc[2], old[:6], old[6:], wrench_c)
         return self._step_numpy(x_d, x_d_dot, x_d_ddot, w, r_eff)
 
     def _step_numpy(self, x_d: DQ, x_d_dot, x_d_ddot, w, r_eff: DQ) -> CompliantReference:
@@ -197,7 +197,7 @@ class Admittance:
         ref = CompliantReference(x_c, x_c_vec, x_c_dot, x_c_ddot, y, y_dot, wrench_c)
         # advance the state exactly over Ts with Γ held
         self._state = self._ad @ state + self._bd @ gamma
-        self._x_c, self._x_c_vec = x_c, x_c_vec
+        self._x_c_vec[:] = x_c_vec
         return ref
 
     @property

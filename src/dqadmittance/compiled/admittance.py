@@ -157,14 +157,15 @@ _CONJ8 = np.array([1.0, -1.0, -1.0, -1.0, 1.0, -1.0, -1.0, -1.0])
 
 
 @njit(cache=True)
-def admittance_step(state, sign, x_d, x_d_dot, x_d_ddot, r_c, r_eff, wrench, a_low, m_inv, ad, bd):
+def admittance_step(state, sign, x_d, x_d_dot, x_d_ddot, x_c_prev, r_eff, wrench, a_low, m_inv, ad, bd):
     """One outer-loop period.
 
     Args:
         state: ``[y; ẏ]`` (12,), updated in place to the next period.
         sign: σ = ±1 (see ``shortest_path``).
         x_d, x_d_dot, x_d_ddot: vec8 of x_d, ẋ_d, ẍ_d.
-        r_c: vec4 of the previous compliant orientation P(x_c); r_eff: vec4 of the effector's.
+        x_c_prev: vec8 of the previous compliant pose (8,), overwritten with the new x_c.
+        r_eff: vec4 of the effector's orientation P(x).
         wrench: ``[f; m]`` on the effector, effector frame (6,).
         a_low: rows 6..11 of the continuous system matrix (6, 12); m_inv = M_d⁻¹ (6, 6);
         ad (12, 12), bd (12, 6): the exact ZOH discretisation.
@@ -174,10 +175,10 @@ def admittance_step(state, sign, x_d, x_d_dot, x_d_ddot, r_c, r_eff, wrench, a_l
     """
     # wrench in the compliant frame: r_c* r_eff
     rc_conj = np.empty(4)
-    rc_conj[0] = r_c[0]
-    rc_conj[1] = -r_c[1]
-    rc_conj[2] = -r_c[2]
-    rc_conj[3] = -r_c[3]
+    rc_conj[0] = x_c_prev[0]
+    rc_conj[1] = -x_c_prev[1]
+    rc_conj[2] = -x_c_prev[2]
+    rc_conj[3] = -x_c_prev[3]
     rel = np.empty(4)
     _qmul(rc_conj, r_eff, rel, 0)
     wrench_c = rotate_wrench(rel, wrench)
@@ -208,4 +209,5 @@ def admittance_step(state, sign, x_d, x_d_dot, x_d_ddot, r_c, r_eff, wrench, a_l
     y_old = state.copy()
     new = mv(ad, y_old) + mv(bd, gamma)
     state[:] = new
+    x_c_prev[:] = xc[0]
     return xc, wrench_c, y_old

@@ -120,3 +120,21 @@ def read_sensors(qpos, n, enc_noise, enc_res, xmat, sensordata, fa, ta, tool_wei
                 w[i] = alpha * w_filt[i] + (1.0 - alpha) * w[i]
         w_filt[:] = w
     return q, w, w_true
+
+
+@njit(cache=True)
+def backward_difference(q, q_prev, dq_prev, ddq_prev, inv_ts, alpha):
+    """(q̇, q̈) by backward differences, optionally through the first-order low-pass of
+    :class:`~dqadmittance.sim.estimator.BackwardDifference` (``alpha = exp(−2π f_c Ts)``, 0: none)."""
+    n = q.shape[0]
+    dq = np.empty(n)
+    ddq = np.empty(n)
+    for i in range(n):
+        v = (q[i] - q_prev[i]) * inv_ts
+        if alpha > 0.0:
+            v = alpha * dq_prev[i] + (1.0 - alpha) * v
+            ddq[i] = alpha * ddq_prev[i] + (1.0 - alpha) * (v - dq_prev[i]) * inv_ts
+        else:
+            ddq[i] = (v - dq_prev[i]) * inv_ts
+        dq[i] = v
+    return dq, ddq

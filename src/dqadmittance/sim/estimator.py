@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..compiled import testbed as _kernel
 from ..validation import control_period, positive_number
 from ..errors import InvalidInputError
 
@@ -33,6 +34,7 @@ class BackwardDifference:
             cutoff_hz = positive_number(cutoff_hz, "cutoff_hz", "frequency in Hz (or None)")
         self.n, self.Ts, self.cutoff_hz = int(n), Ts, cutoff_hz
         self.alpha = 0.0 if cutoff_hz is None else float(np.exp(-2.0 * np.pi * cutoff_hz * Ts))
+        self._inv_ts = 1.0 / Ts
         self.reset()
 
     def reset(self) -> None:
@@ -49,14 +51,7 @@ class BackwardDifference:
         if self._q is None:
             self._q = q
             return q.copy(), self._dq.copy(), self._ddq.copy()
-        inv = 1.0 / self.Ts
-        dq = (q - self._q) * inv
-        a = self.alpha
-        if a:
-            dq = a * self._dq + (1.0 - a) * dq
-            ddq = a * self._ddq + (1.0 - a) * (dq - self._dq) * inv
-        else:
-            ddq = (dq - self._dq) * inv
+        dq, ddq = _kernel.backward_difference(q, self._q, self._dq, self._ddq, self._inv_ts, self.alpha)
         self._q, self._dq, self._ddq = q, dq, ddq
         return q.copy(), dq.copy(), ddq.copy()
 

@@ -18,6 +18,8 @@ A diverging trial (non-finite values, MuJoCo instability, speed beyond the bound
 
 from __future__ import annotations
 
+import functools
+
 import dataclasses
 import json
 import os
@@ -284,16 +286,22 @@ class TrialLog:
         return cls(arrays, meta)
 
 
-def _versions() -> dict:
+@functools.lru_cache(maxsize=1)
+def _version_table() -> tuple:
     import importlib.metadata as md
 
     out = {}
-    for pkg in ("dqadmittance", "mujoco", "pin", "dqrobotics", "numpy"):
+    for pkg in ("dqadmittance", "mujoco", "pin", "dqrobotics", "numpy", "numba"):
         try:
             out[pkg] = md.version(pkg)
         except md.PackageNotFoundError:  # pragma: no cover
             out[pkg] = None
-    return out
+    return tuple(out.items())
+
+
+def _versions() -> dict:
+    """Versions of the packages a log depends on (read once per process)."""
+    return dict(_version_table())
 
 
 def make_plant(spec: TrialSpec, plant: str | Plant = "mujoco") -> Plant:
@@ -317,6 +325,147 @@ def make_plant(spec: TrialSpec, plant: str | Plant = "mujoco") -> Plant:
     raise UnknownNameError("plant", str(plant), PLANTS)
 
 
+_PROGRESS_CHUNK = 200
+
+
+class _ObjectLoop:
+    """The loop of the module docstring, object by object (any controller, any backend)."""
+
+    def __init__(self, T: int, n: int, controller, admittance, safety):
+        self.T, self.n = T, n
+        self.controller, self.admittance, self.safety = controller, admittance, safety
+        self.rows = 0
+        self.log = {name: np.empty((T, size)) for name, size in
+                    (("q", n), ("dq", n), ("q_true", n), ("tau_cmd", n), ("tau_applied", n), ("x", 8), ("x_c", 8),
+                     ("wrench_eff", 6), ("wrench_c", 6))}
+        self.diag: dict[str, np.ndarray] = {}
+
+    def run(self, plant, estimator, model, x_d, meas, bar) -> None:
+        controller, admittance, safety, T = self.controller, self.admittance, self.safety, self.T
+        L = self.log
+        log_q, log_dq, log_qt, log_tc, log_ta = L["q"], L["dq"], L["q_true"], L["tau_cmd"], L["tau_applied"]
+        log_x, log_xc, log_w, log_wc = L["x"], L["x_c"], L["wrench_eff"], L["wrench_c"]
+        zero8 = np.zeros(8)
+        diag_rows: list[tuple[str, np.ndarray]] = []  # (controller's key, log array)
+        q_true = plant.true_state()[0]
+        for k in range(T):
+            if k:
+                meas = plant.measure()
+            q, dq, _ = estimator.update(meas.q)
+            terms = model.terms(q, dq)
+            ref = admittance.step(x_d, zero8, zero8, meas.wrench, P(terms.x))
+            cmd = controller.step(q, dq, ref, terms, k)
+            tau = safety.filter(cmd.tau, k)
+            if not diag_rows:
+                for key, value in cmd.diagnostics.items():
+                    v = np.asarray(value)
+                    arr = np.zeros((T,) + v.shape, dtype=bool if v.dtype == bool else float)
+                    self.diag["diag_" + key] = arr
+                    diag_rows.append((key, arr))
+            values = cmd.diagnostics
+            for key, arr in diag_rows:
+                arr[k] = values[key]
+            log_q[k] = meas.q
+            log_dq[k] = dq
+            log_qt[k] = q_true
+            log_tc[k] = cmd.tau
+            log_ta[k] = tau
+            log_x[k] = terms.x_vec
+            log_xc[k] = ref.x_c_vec
+            log_w[k] = meas.wrench
+            log_wc[k] = ref.wrench_c
+            self.rows = k + 1
+            plant.apply(tau)
+            q_true, dq_true = plant.true_state()
+            safety.check(q_true, dq_true, k + 1)
+            if bar is not None and self.rows % _PROGRESS_CHUNK == 0:
+                bar.update(_PROGRESS_CHUNK)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        out = {key: value[: self.rows] for key, value in self.log.items()}
+        out.update({key: value[: self.rows] for key, value in self.diag.items()})
+        return out
+
+
+class _FusedLoop(_ObjectLoop):
+    """The same loop with steps 4–6 and the log row in one compiled call
+    (:func:`dqadmittance.compiled.loop.closed_loop_step`); for the built-in controllers with the
+    compiled backend. Tested equal to :class:`_ObjectLoop`."""
+
+    @staticmethod
+    def handles(controller, admittance) -> bool:
+        from ..controllers import CONTROLLERS
+
+        return (
+            type(controller) in CONTROLLERS.values()
+            and controller.backend == "compiled"
+            and admittance.backend == "compiled"
+        )
+
+    def __init__(self, T: int, n: int, controller, admittance, safety):
+        from ..compiled import loop as fused
+
+        self.T, self.n = T, n
+        self.controller, self.admittance, self.safety = controller, admittance, safety
+        self.rows = 0
+        self.kind = fused.KINDS[controller.name]
+        self.layout = fused.row_layout(n, self.kind)
+        width = max(stop for _, stop, _ in self.layout.values())
+        self.buffer = np.empty((T, width))
+
+    def run(self, plant, estimator, model, x_d, meas, bar) -> None:
+        from ..compiled.loop import BAD_INPUT, BAD_TORQUE, BAD_WRENCH, closed_loop_step
+        from ..controllers.base import PINV_RCOND
+
+        c, a, safety, n = self.controller, self.admittance, self.safety, self.n
+        if self.kind == 2:  # TAC
+            tac = (c.a_hat, c.alpha, c.L, c.Lambda, c._fig3)
+        else:
+            tac = (np.zeros(n), 0.0, np.ones(n), np.ones(n), True)
+        inner = (self.kind, c.integral, c.integral_limit, c.Ts, c._kp, c._kd, c._ki, PINV_RCOND, c.null_space_damping) + tac
+        x_d_vec = np.array(vec8(x_d), dtype=float)
+        zero8 = np.zeros(8)
+        outer = (a._state, a._sign, a._x_c_vec, x_d_vec, zero8, zero8, a._a_low, a._m_inv, a._ad, a._bd)
+        limits = (safety.tau_max, safety.saturated_per_joint)
+        buffer = self.buffer
+        q_true = plant.true_state()[0]
+        for k in range(self.T):
+            if k:
+                meas = plant.measure()
+            q, dq, _ = estimator.update(meas.q)
+            terms = model.terms(q, dq)
+            code, tau, clipped = closed_loop_step(
+                q, dq, q_true, meas.wrench, terms.x_vec, terms.J, terms.J_dot, terms.M, terms.C, terms.g,
+                *outer, *inner, *limits, buffer[k],
+            )
+            if code:
+                if code == BAD_WRENCH:
+                    raise NonFiniteError("wrench", meas.wrench, k)
+                if code == BAD_INPUT:
+                    raise NonFiniteError("dq" if not np.isfinite(dq).all() else "compliant reference", dq, k)
+                if code == BAD_TORQUE:
+                    raise NonFiniteError("torque", tau, k)
+            safety.last_saturated = clipped
+            if clipped:
+                safety.saturated_steps += 1
+            self.rows = k + 1
+            plant.apply(tau)
+            q_true, dq_true = plant.true_state()
+            safety.check(q_true, dq_true, k + 1)
+            if bar is not None and self.rows % _PROGRESS_CHUNK == 0:
+                bar.update(_PROGRESS_CHUNK)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        rows = self.buffer[: self.rows]
+        out = {}
+        for name, (start, stop, is_bool) in self.layout.items():
+            block = rows[:, start:stop]
+            if stop - start == 1 and name.startswith("diag_"):
+                block = block[:, 0]
+            out[name] = block.astype(bool) if is_bool else block.copy()
+        return out
+
+
 def run_trial(
     spec: TrialSpec,
     plant: str | Plant = "mujoco",
@@ -324,6 +473,7 @@ def run_trial(
     *,
     controller=None,
     on_divergence: str = "raise",
+    backend: str = "compiled",
 ) -> TrialLog:
     """Run one trial (see the module docstring) and return its :class:`TrialLog`.
 
@@ -335,13 +485,20 @@ def run_trial(
             ``make_controller(spec.controller, ...)`` (tests, custom loops).
         on_divergence: ``"raise"`` (default: :class:`DivergenceError` with ``.log``) or
             ``"return"`` (return the partial log, ``meta["status"] == "diverged"``).
+        backend: ``"compiled"`` (default: steps 4–6 and the log row of each step in one
+            compiled call, for the built-in controllers) or ``"numpy"`` (the readable reference
+            path of the admittance and the controller, object by object). The two give the same
+            log to round-off (tested).
     """
     from ..admittance import Admittance
+    from ..compiled import BACKENDS
 
     if not isinstance(spec, TrialSpec):
         raise InvalidInputError(f"spec must be a TrialSpec, got {type(spec).__name__}")
     if on_divergence not in ("raise", "return"):
         raise InvalidInputError(f"on_divergence must be 'raise' or 'return', got {on_divergence!r}")
+    if backend not in BACKENDS:
+        raise InvalidInputError(f"backend must be one of {BACKENDS}, got {backend!r}")
     plant_name = plant if isinstance(plant, str) else type(plant).__name__
     if isinstance(plant, str) and plant not in PLANTS:
         raise UnknownNameError("plant", plant, PLANTS)
@@ -355,8 +512,10 @@ def run_trial(
     if controller is None:
         from ..controllers import make_controller
 
-        controller = make_controller(spec.controller, n=n, Ts=Ts, **spec.controller_options)
-    admittance = Admittance(M_d=spec.M_d, B_d=spec.B_d, K_d=spec.K_d, Ts=Ts, shortest_path=spec.shortest_path)
+        controller = make_controller(spec.controller, n=n, Ts=Ts, backend=backend, **spec.controller_options)
+    admittance = Admittance(
+        M_d=spec.M_d, B_d=spec.B_d, K_d=spec.K_d, Ts=Ts, shortest_path=spec.shortest_path, backend=backend
+    )
     estimator = BackwardDifference(n, Ts, spec.velocity_filter_hz)
     safety = Safety.for_robot(model, spec.speed_bound_factor)
 
@@ -374,85 +533,33 @@ def run_trial(
     admittance.reset(x_d, x_c0)
     controller.reset()
 
-    # preallocated log
-    L = {
-        "t": Ts * np.arange(T, dtype=float),
-        "q": np.empty((T, n)),
-        "dq": np.empty((T, n)),
-        "q_true": np.empty((T, n)),
-        "tau_cmd": np.empty((T, n)),
-        "tau_applied": np.empty((T, n)),
-        "x": np.empty((T, 8)),
-        "x_c": np.empty((T, 8)),
-        "x_d": np.tile(vec8(x_d), (T, 1)),
-        "wrench_eff": np.empty((T, 6)),
-        "wrench_c": np.empty((T, 6)),
-        "d": np.empty(T),
-    }
-    log_q, log_dq, log_qt, log_tc, log_ta = L["q"], L["dq"], L["q_true"], L["tau_cmd"], L["tau_applied"]
-    log_x, log_xc, log_w, log_wc = L["x"], L["x_c"], L["wrench_eff"], L["wrench_c"]
-    diag: dict[str, np.ndarray] = {}
-    zero8 = np.zeros(8)
-    rows = 0
-    status, reason, stop_step = "ok", "", None
-
     bar = None
     if progress:
         from tqdm import tqdm
 
         bar = tqdm(total=T, unit="step", desc=f"{spec.controller} {plant_name}", mininterval=0.5, leave=False)
-    chunk = 200
-    diag_rows: list[tuple[str, np.ndarray]] = []  # (controller's key, log array)
-    q_true = the_plant.true_state()[0]
+    loop = _FusedLoop if _FusedLoop.handles(controller, admittance) else _ObjectLoop
+    runner = loop(T, n, controller, admittance, safety)
+    status, reason, stop_step = "ok", "", None
     try:
-        for k in range(T):
-            if k:
-                meas = the_plant.measure()
-            q, dq, _ = estimator.update(meas.q)
-            terms = model.terms(q, dq)
-            ref = admittance.step(x_d, zero8, zero8, meas.wrench, P(terms.x))
-            cmd = controller.step(q, dq, ref, terms, k)
-            tau = safety.filter(cmd.tau, k)
-            if not diag_rows:
-                for key, value in cmd.diagnostics.items():
-                    v = np.asarray(value)
-                    arr = np.zeros((T,) + v.shape, dtype=bool if v.dtype == bool else float)
-                    diag["diag_" + key] = arr
-                    diag_rows.append((key, arr))
-            values = cmd.diagnostics
-            for key, arr in diag_rows:
-                arr[k] = values[key]
-            log_q[k] = meas.q
-            log_dq[k] = dq
-            log_qt[k] = q_true
-            log_tc[k] = cmd.tau
-            log_ta[k] = tau
-            log_x[k] = terms.x_vec
-            log_xc[k] = ref.x_c_vec
-            log_w[k] = meas.wrench
-            log_wc[k] = ref.wrench_c
-            rows = k + 1
-            the_plant.apply(tau)
-            q_true, dq_true = the_plant.true_state()
-            safety.check(q_true, dq_true, k + 1)
-            if bar is not None and rows % chunk == 0:
-                bar.update(chunk)
+        runner.run(the_plant, estimator, model, x_d, meas, bar)
     except (DivergenceError, NonFiniteError) as err:
         status = "diverged"
         reason = err.reason if isinstance(err, DivergenceError) else str(err)
-        stop_step = err.step if err.step is not None else rows
+        stop_step = err.step if err.step is not None else runner.rows
         if isinstance(err, DivergenceError) and err.step is not None and err.step < 0:
-            stop_step = rows
+            stop_step = runner.rows
     finally:
         if bar is not None:
-            bar.update(rows - bar.n)
+            bar.update(runner.rows - bar.n)
             bar.close()
-
+    rows = runner.rows
+    arrays = {"t": Ts * np.arange(rows, dtype=float)}
+    arrays.update(runner.arrays())
+    arrays["x_d"] = np.tile(vec8(x_d), (rows, 1))
     # d(t) = ‖vec8(x − x_c)‖, for all logged steps at once
-    L["d"][:rows] = np.linalg.norm(log_x[:rows] - log_xc[:rows], axis=1)
-    arrays = {key: value[:rows] for key, value in L.items()}
-    for key, value in diag.items():
-        arrays[key] = value[:rows]
+    arrays["d"] = np.linalg.norm(arrays["x"] - arrays["x_c"], axis=1)
+    arrays = {key: arrays[key] for key in LOG_FIELDS} | {k: v for k, v in arrays.items() if k.startswith("diag_")}
     meta = {
         "controller": spec.controller,
         "seed": spec.seed,
