@@ -109,20 +109,24 @@ class RobotModel:
             _check_joint_vector(q, self.n, "q")
             _check_joint_vector(dq, self.n, "dq")
             raise InvalidInputError(f"q and dq too large to be joint angles/velocities: {q}, {dq}")
-        kin = self.kinematics
+        x_vec, J, J_dot, M, C, g, x = self._raw_terms(q, dq)
+        return ModelTerms(x=x, x_vec=x_vec, J=J, J_dot=J_dot, M=M.copy(), C=C.copy(), g=g.copy())
+
+    def _raw_terms(self, q: np.ndarray, dq: np.ndarray):
+        """``(x_vec, J, J̇, M, C, g, x)`` with no input checks and no copies: M, C and g are
+        Pinocchio's own buffers (M symmetrised in place), valid until the next call on this
+        model. For the compiled trial loop, which consumes them at once; :meth:`terms` is the
+        public form."""
+        kin, model, data = self.kinematics, self.pin_model, self.pin_data
         x = kin.fkm(q)
-        model, data = self.pin_model, self.pin_data
-        M = _symmetrize_upper(pin.crba(model, data, q).copy())  # crba fills the upper triangle
-        C = pin.computeCoriolisMatrix(model, data, q, dq).copy()
-        g = pin.computeGeneralizedGravity(model, data, q).copy()
-        return ModelTerms(
-            x=x,
-            x_vec=vec8(x),
-            J=kin.pose_jacobian(q),
-            J_dot=kin.pose_jacobian_derivative(q, dq),
-            M=M,
-            C=C,
-            g=g,
+        return (
+            vec8(x),
+            kin.pose_jacobian(q),
+            kin.pose_jacobian_derivative(q, dq),
+            _symmetrize_upper(pin.crba(model, data, q)),  # crba fills the upper triangle
+            pin.computeCoriolisMatrix(model, data, q, dq),
+            pin.computeGeneralizedGravity(model, data, q),
+            x,
         )
 
     def fkm(self, q) -> DQ:

@@ -45,6 +45,7 @@ def row_layout(n: int, kind: int) -> dict[str, tuple[int, int, bool]]:
 
 @njit(cache=True)
 def _finite6(w):
+    """Every entry finite (x·0 is NaN for ±inf and NaN)."""
     total = 0.0
     for i in range(w.shape[0]):
         total += w[i] * 0.0
@@ -64,12 +65,15 @@ def closed_loop_step(
 
     Returns:
         (status, τ applied (n,), any joint saturated). ``status`` is :data:`OK`, or
-        :data:`BAD_WRENCH` (nothing updated), :data:`BAD_INPUT` (the inner loop's inputs not
-        finite: its state untouched) or :data:`BAD_TORQUE` (a non-finite torque: not applied).
+        :data:`BAD_WRENCH` (nothing updated), :data:`BAD_INPUT` (q, x or the inner loop's
+        inputs not finite: the inner loop's state untouched) or :data:`BAD_TORQUE` (a
+        non-finite torque: not applied).
     """
     n = dq.shape[0]
     if not _finite6(wrench):
         return BAD_WRENCH, np.zeros(n), False
+    if not (_finite6(q) and _finite6(x_vec)):  # (the inner loop checks dq and the reference)
+        return BAD_INPUT, np.zeros(n), False
     xc, wrench_c, _ = admittance_step(
         a_state, a_sign, x_d, x_d_dot, x_d_ddot, x_c_prev, x_vec[:4], wrench, a_low, m_inv, ad, bd
     )

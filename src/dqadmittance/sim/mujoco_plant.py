@@ -58,6 +58,16 @@ _BAD_WARNINGS = (
 )
 
 
+_STAGE_VEL = int(mujoco.mjtStage.mjSTAGE_VEL)
+#: the integrator call of mj_step, by MJCF name
+_INTEGRATE = {
+    "Euler": mujoco.mj_Euler,
+    "RK4": lambda m, d: mujoco.mj_RungeKutta(m, d, 4),
+    "implicit": mujoco.mj_implicit,
+    "implicitfast": mujoco.mj_implicit,
+}
+
+
 def _f(v) -> str:
     return " ".join(f"{float(x):.17g}" for x in np.ravel(v))
 
@@ -128,6 +138,7 @@ class MujocoPlant(Plant):
         p = self.robot.params
         self.n = p.n
         self.tau_max = p.tau_max.copy()
+        self._neg_tau_max = -self.tau_max
         xml = self.robot.mjcf(
             damping=cfg.friction_viscous_fraction * p.viscous,
             frictionloss=cfg.friction_coulomb_fraction * p.coulomb,
@@ -162,10 +173,14 @@ class MujocoPlant(Plant):
         self._n_normals = (self.n if cfg.encoder_noise > 0 else 0) + (6 if self._noisy_ft else 0)
         self._no_normals = np.zeros(0)
         self._opt = m.opt
+        self._forwarded = False
+        self._integrate = _INTEGRATE[cfg.integrator]
         if payload is not None:
             self._pid = m.body(PAYLOAD_BODY).id
             self._pgeom = m.geom("payload").id
             self._payload_inertia = m.body_inertia[self._pid].copy()
+            # attached_at(k Ts) ⟺ k_on ≤ k < k_off
+            self._k_on, self._k_off = self._first_step(payload.t_on, Ts), self._first_step(payload.t_off, Ts)
         self._bad_idx = np.array([int(w) for w in _BAD_WARNINGS])
         lo, hi = int(self._bad_idx.min()), int(self._bad_idx.max()) + 1
         if hi - lo != len(_BAD_WARNINGS):  # pragma: no cover - MuJoCo's enum keeps them adjacent
@@ -184,17 +199,31 @@ class MujocoPlant(Plant):
     def payload_attached(self) -> bool:
         return bool(self._attached)
 
-    def _sync_payload(self) -> None:
+    @staticmethod
+    def _first_step(t: float | None, Ts: float) -> int:
+        """The first step k ≥ 0 with ``k Ts ≥ t − 1e-9`` (the test of ``Payload.attached_at``,
+        monotone in k); a large number for ``t = None``."""
+        if t is None:
+            return 2**62
+        k = max(int(np.floor(t / Ts)) - 2, 0)
+        while k * Ts < t - 1e-9:
+            k += 1
+        return k
+
+    def _sync_payload(self) -> bool:
+        """Attach/detach the payload on schedule; True if the model changed."""
         if self.payload is None:
-            return
-        want = self.payload.attached_at(self.time)
+            return False
+        want = self._k_on <= self._steps < self._k_off  # == payload.attached_at(self.time)
         if want == self._attached:
-            return
+            return False
+        self._forwarded = False
         m = self.model
         m.body_mass[self._pid] = self.payload.mass if want else 0.0
         m.body_inertia[self._pid] = self._payload_inertia if want else 0.0
         m.geom_rgba[self._pgeom, 3] = 1.0 if want else 0.0
         self._attached = want
+        return True
 
     # -- Plant interface ------------------------------------------------------------------
     def reset(self, q0, dq0=None) -> None:
@@ -208,6 +237,7 @@ class MujocoPlant(Plant):
         if dq0.shape != (self.n,) or not np.all(np.isfinite(dq0)):
             raise InvalidInputError(f"dq0 must be finite with shape ({self.n},), got {dq0}")
         mujoco.mj_resetData(self.model, self.data)
+        self._forwarded = False
         d = self.data
         # views into MjData (valid for its lifetime), read every step
         self._warnings = d.warning.number
@@ -217,6 +247,7 @@ class MujocoPlant(Plant):
         self.data.qvel[:] = dq0
         self._steps = 0
         self._rng = np.random.default_rng(self.seed)
+        self._normals, self._normal_row = np.zeros((0, self._n_normals)), 0
         self._attached = None
         self._filt_started = False
         self._sync_payload()
@@ -235,9 +266,10 @@ class MujocoPlant(Plant):
         opt.disableflags &= ~self._sensor_flag
         mujoco.mj_forward(self.model, self.data)
         opt.disableflags |= self._sensor_flag
+        self._forwarded = True  # position and velocity stages of this state are current
         # encoders; F/T: environment on the effector, sensor frame, tool weight removed (module
         # docstring), bias, noise and low-pass — one compiled call
-        normals = self._rng.standard_normal(self._n_normals) if self._n_normals else self._no_normals
+        normals = self._next_normals() if self._n_normals else self._no_normals
         q, w, w_true = _kernel.read_sensors(
             self._qpos, self.n, self._enc_noise, self._enc_res, self._xmat[self._site], self._sensordata,
             self._fa, self._ta, self._tool_weight, self._tool_com[2], self._bias, self._ft_std, normals,
@@ -247,22 +279,47 @@ class MujocoPlant(Plant):
         self.last_true_wrench = w_true
         return Measurement(self._steps * self.Ts, q, w)
 
+    _NORMAL_BLOCK = 1024  # readings per block of noise draws
+
+    def _next_normals(self) -> np.ndarray:
+        """This reading's standard normal draws: the next ``_n_normals`` values of the seeded
+        stream, drawn in blocks (the same values as drawing them one reading at a time)."""
+        i = self._normal_row
+        if i == len(self._normals):
+            self._normals = self._rng.standard_normal((self._NORMAL_BLOCK, self._n_normals))
+            i = 0
+        self._normal_row = i + 1
+        return self._normals[i]
+
     def apply(self, tau) -> np.ndarray:
         tau = np.asarray(tau, dtype=float)
         if tau.shape != (self.n,):
             raise InvalidInputError(f"tau must have shape ({self.n},), got {tau.shape}")
         if not math.isfinite(float(tau @ tau)) and not np.isfinite(tau).all():
             raise DivergenceError(f"non-finite torque {tau}", self._steps)
-        tau = np.minimum(np.maximum(tau, -self.tau_max), self.tau_max)
+        tau = np.minimum(np.maximum(tau, self._neg_tau_max), self.tau_max)
         self._sync_payload()
-        d = self.data
         self._ctrl[:] = tau
-        mujoco.mj_step(self.model, d, nstep=self.substeps)
+        m, d = self.model, self.data
+        if self._forwarded:
+            # the first sub-step is mj_step without recomputing what measure()'s mj_forward
+            # already did for this state (position and velocity stages): the same operations
+            # in the same order (mj_step: checks, forward, integrator), so the same numbers
+            mujoco.mj_checkPos(m, d)
+            mujoco.mj_checkVel(m, d)
+            mujoco.mj_forwardSkip(m, d, _STAGE_VEL, 1)
+            mujoco.mj_checkAcc(m, d)
+            self._integrate(m, d)
+            if self.substeps > 1:
+                mujoco.mj_step(m, d, nstep=self.substeps - 1)
+        else:
+            mujoco.mj_step(m, d, nstep=self.substeps)
+        self._forwarded = False
         self._steps += 1
         # MuJoCo resets the state itself on a NaN/huge qpos, qvel or qacc: its warning counters
         # are the reliable signal (a finite check on the state afterwards would miss the reset).
         if self._warnings[self._bad_slice].any():
-            counts = d.warning.number[self._bad_idx]
+            counts = self.data.warning.number[self._bad_idx]
             names = [mujoco.mjtWarning(int(i)).name for i, c in zip(self._bad_idx, counts) if c]
             raise DivergenceError(f"MuJoCo warning {', '.join(names)}: the simulation is unstable", self._steps)
         return tau

@@ -428,21 +428,24 @@ class _FusedLoop(_ObjectLoop):
         outer = (a._state, a._sign, a._x_c_vec, x_d_vec, zero8, zero8, a._a_low, a._m_inv, a._ad, a._bd)
         limits = (safety.tau_max, safety.saturated_per_joint)
         buffer = self.buffer
+        raw_terms = model._raw_terms
         q_true = plant.true_state()[0]
         for k in range(self.T):
             if k:
                 meas = plant.measure()
             q, dq, _ = estimator.update(meas.q)
-            terms = model.terms(q, dq)
+            x_vec, J, J_dot, M, C, g, _ = raw_terms(q, dq)
             code, tau, clipped = closed_loop_step(
-                q, dq, q_true, meas.wrench, terms.x_vec, terms.J, terms.J_dot, terms.M, terms.C, terms.g,
-                *outer, *inner, *limits, buffer[k],
+                q, dq, q_true, meas.wrench, x_vec, J, J_dot, M, C, g, *outer, *inner, *limits, buffer[k]
             )
             if code:
                 if code == BAD_WRENCH:
                     raise NonFiniteError("wrench", meas.wrench, k)
                 if code == BAD_INPUT:
-                    raise NonFiniteError("dq" if not np.isfinite(dq).all() else "compliant reference", dq, k)
+                    for what, value in (("q", q), ("dq", dq), ("x", x_vec)):
+                        if not np.isfinite(value).all():
+                            raise NonFiniteError(what, value, k)
+                    raise NonFiniteError("compliant reference", a._x_c_vec, k)
                 if code == BAD_TORQUE:
                     raise NonFiniteError("torque", tau, k)
             safety.last_saturated = clipped
