@@ -1,4 +1,5 @@
-"""Benchmark: one full control step (model terms + admittance + inner loop) per controller.
+"""Benchmark: one full control step (model terms + admittance + inner loop) per controller,
+with the compiled backend (default) and the NumPy reference path, in the same run.
 
 Median and p99 over N steps along a real closed-loop trajectory (ideal plant, states recorded
 first, then replayed so only the control step is timed), beside ``pin.computeAllTerms`` for the
@@ -48,10 +49,10 @@ def record_states(robot, steps: int):
     return np.array(qs), np.array(dqs), x_d
 
 
-def time_controller(robot, name, qs, dqs, x_d):
-    adm = Admittance()
+def time_controller(robot, name, qs, dqs, x_d, backend="compiled"):
+    adm = Admittance(backend=backend)
     adm.reset(x_d, robot.fkm(qs[0]))
-    ctrl = make_controller(name)
+    ctrl = make_controller(name, backend=backend)
     zero8, wrench = np.zeros(8), np.array([0.0, 0.0, -4.3, 0.0, 0.0, 0.0])
     out = np.empty(len(qs))
     for k, (q, dq) in enumerate(zip(qs, dqs)):
@@ -77,9 +78,12 @@ def main() -> None:
         pin.computeAllTerms(model, data, q, dq)
         cat[k] = time.perf_counter() - t0
     cat *= 1e6
-    for name in ("tidfl", "tpid", "tac"):
-        time_controller(robot, name, qs[:500], dqs[:500], x_d)  # warm-up
-        rows[name] = time_controller(robot, name, qs, dqs, x_d)
+    for backend in ("compiled", "numpy"):
+        for name in ("tidfl", "tpid", "tac"):
+            time_controller(robot, name, qs[:500], dqs[:500], x_d, backend)  # warm-up (and JIT load)
+            rows[name if backend == "compiled" else f"{name} (backend numpy)"] = time_controller(
+                robot, name, qs, dqs, x_d, backend
+            )
     terms_only = np.empty(len(qs))
     for k, (q, dq) in enumerate(zip(qs, dqs)):
         t0 = time.perf_counter()
@@ -88,7 +92,9 @@ def main() -> None:
     terms_only *= 1e6
     cat_med = np.median(cat)
     lines = [
-        f"One control step along a {args.steps * 0.005:.0f} s closed-loop trajectory ({args.steps} steps), LWR4+ with armature.",
+        f"One control step (`robot.terms` + `Admittance.step` + `controller.step`, the public objects) along a "
+        f"{args.steps * 0.005:.0f} s closed-loop trajectory ({args.steps} steps), LWR4+ with armature; compiled "
+        "backend (default) and NumPy reference path in the same run.",
         "",
         "| what | median [µs] | p99 [µs] | median / computeAllTerms |",
         "|---|---:|---:|---:|",
