@@ -165,9 +165,14 @@ class Admittance:
         x_d_ddot = np.asarray(x_d_ddot, dtype=float)
         if x_d_dot.shape != (8,) or x_d_ddot.shape != (8,):
             raise InvalidInputError(f"x_d_dot and x_d_ddot must have shape (8,), got {x_d_dot.shape} and {x_d_ddot.shape}")
+        x_d_vec = vec8(x_d)
+        if not math.isfinite(float(x_d_vec @ x_d_vec + x_d_dot @ x_d_dot + x_d_ddot @ x_d_ddot)):
+            for what, value in (("x_d", x_d_vec), ("x_d_dot", x_d_dot), ("x_d_ddot", x_d_ddot)):
+                if not np.isfinite(value).all():
+                    raise NonFiniteError(what, value)
         if self.backend == "compiled":
             xc, wrench_c, old = _kernel.admittance_step(
-                self._state, self._sign, vec8(x_d), x_d_dot, x_d_ddot, self._x_c_vec, vec4(r_eff), w,
+                self._state, self._sign, x_d_vec, x_d_dot, x_d_ddot, self._x_c_vec, vec4(r_eff), w,
                 self._a_low, self._m_inv, self._ad, self._bd,
             )
             x_c_vec = xc[0]
@@ -189,7 +194,7 @@ class Admittance:
         sign = self._sign
         prods = (sign * hamiplus8(x_d)) @ xdc_conj  # x_d x_dc*, x_d ẋ_dc*, x_d ẍ_dc*
         x_c_vec, x_c_dot, x_c_ddot = prods[:, 0], prods[:, 1], prods[:, 2]
-        if float(x_d_dot @ x_d_dot + x_d_ddot @ x_d_ddot) != 0.0:  # a moving x_d
+        if x_d_dot.any() or x_d_ddot.any():  # a moving x_d
             hm = sign * haminus8(DQ(xdc_conj[:, 0]))
             x_c_dot = x_c_dot + hm @ x_d_dot
             x_c_ddot = x_c_ddot + hm @ x_d_ddot + 2.0 * sign * (hamiplus8(DQ(x_d_dot)) @ xdc_conj[:, 1])

@@ -36,18 +36,20 @@ def _task_acceleration(x_vec, J, dq, x_c, x_c_dot, x_c_ddot, integral, limit, Ts
 
 
 @njit(cache=True)
+def _finite(arr):
+    """Every entry finite (x·0 is NaN for ±inf and NaN)."""
+    total = 0.0
+    for i in range(arr.shape[0]):
+        total += arr[i] * 0.0
+    return total == 0.0
+
+
+@njit(cache=True)
 def _all_finite(dq, x_c, x_c_dot, x_c_ddot, wrench_c):
     """The inputs a law reads (and the compliant wrench) are finite: checked before any state
-    is touched, so a rejected step leaves the integral and â unchanged."""
-    total = 0.0
-    for arr in (x_c, x_c_dot, x_c_ddot):
-        for i in range(arr.shape[0]):
-            total += arr[i] * 0.0
-    for i in range(dq.shape[0]):
-        total += dq[i] * 0.0
-    for i in range(wrench_c.shape[0]):
-        total += wrench_c[i] * 0.0
-    return total == 0.0  # x·0 is NaN for x = ±inf or NaN
+    is touched, so a rejected step leaves the integral and â unchanged. (One call per array:
+    the arrays may differ in memory layout.)"""
+    return _finite(dq) and _finite(x_c) and _finite(x_c_dot) and _finite(x_c_ddot) and _finite(wrench_c)
 
 
 @njit(cache=True)

@@ -292,6 +292,13 @@ class MujocoPlant(Plant):
         return self._normals[i]
 
     def apply(self, tau) -> np.ndarray:
+        """Hold ``tau`` [N m] (clipped to ±τ_max) over one period; returns the applied torque.
+
+        The first sub-step reuses the position and velocity stages of the ``mj_forward`` that
+        :meth:`measure` ran on this state (bit-identical to a plain ``mj_step``). The plant owns
+        its ``MjData``: write to ``data`` between ``measure()`` and ``apply()`` only through
+        :meth:`reset` (or set ``_forwarded = False``), or the reused stages are stale.
+        """
         tau = np.asarray(tau, dtype=float)
         if tau.shape != (self.n,):
             raise InvalidInputError(f"tau must have shape ({self.n},), got {tau.shape}")

@@ -19,6 +19,7 @@ A diverging trial (non-finite values, MuJoCo instability, speed beyond the bound
 from __future__ import annotations
 
 import functools
+import math
 
 import dataclasses
 import json
@@ -352,8 +353,13 @@ class _ObjectLoop:
             if k:
                 meas = plant.measure()
             q, dq, _ = estimator.update(meas.q)
+            if not math.isfinite(float(q @ q)):  # a diverged plant; as the compiled loop words it
+                raise NonFiniteError("q", q, k)
             terms = model.terms(q, dq)
-            ref = admittance.step(x_d, zero8, zero8, meas.wrench, P(terms.x))
+            try:
+                ref = admittance.step(x_d, zero8, zero8, meas.wrench, P(terms.x))
+            except NonFiniteError as err:  # name the step, as the compiled loop does
+                raise NonFiniteError(err.what, err.values, k) from None
             cmd = controller.step(q, dq, ref, terms, k)
             tau = safety.filter(cmd.tau, k)
             if not diag_rows:
@@ -568,6 +574,7 @@ def run_trial(
         "seed": spec.seed,
         "preset": cfg.name,
         "plant": plant_name,
+        "backend": backend,
         "status": status,
         "reason": reason,
         "stop_step": stop_step,

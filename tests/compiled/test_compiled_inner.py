@@ -1,0 +1,301 @@
+"""The compiled inner loops (dqadmittance.compiled.inner, .linalg) against NumPy and against the
+NumPy reference path of each controller (``backend="numpy"``), step by step."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+from dqrobotics import P
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from dqadmittance.admittance import Admittance
+from dqadmittance.compiled import linalg
+from dqadmittance.controllers import make_controller
+from dqadmittance.controllers.base import PINV_RCOND
+from dqadmittance.errors import InvalidInputError, NonFiniteError
+from dqadmittance.sim.testbed import lwr4_model
+
+PROPERTY = settings(max_examples=50, deadline=None)
+Q_REG = np.array([0.1, 0.6, 1.4, -1.4, 0.2, 0.3, 0.1])  # away from singularities and limits
+# small enough that the saturation of the integral is reached within the 100 steps
+SMALL_LIMIT = (0.002,) * 4 + (0.0005,) * 4
+
+
+@pytest.fixture(scope="module")
+def model():
+    return lwr4_model(armature=0.1)
+
+
+def _rel_close(a, b, rel):
+    """max |a − b| ≤ rel · max |b| (b not all zero)."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    assert a.shape == b.shape
+    scale = float(np.abs(b).max())
+    assert scale > 0
+    err = float(np.abs(a - b).max())
+    assert err <= rel * scale, (err, scale)
+
+
+# -- linalg --------------------------------------------------------------------------------
+
+
+def test_pinv_equals_numpy_on_pose_jacobians(model):
+    for q in model.random_configurations(40, seed=3):
+        J = model.terms(q, np.zeros(7)).J
+        ref = np.linalg.pinv(J, rcond=PINV_RCOND)
+        out = linalg.pinv(J, PINV_RCOND)
+        assert out.shape == (7, 8)
+        _rel_close(out, ref, 1e-11)
+
+
+def test_pinv_rank_deficient_matrix_and_penrose_conditions():
+    rng = np.random.default_rng(8)
+    for shape, rank in (((8, 7), 3), ((5, 9), 2), ((6, 6), 5)):
+        A = rng.normal(size=(shape[0], rank)) @ rng.normal(size=(rank, shape[1]))
+        assert np.linalg.matrix_rank(A) == rank
+        X = linalg.pinv(A, PINV_RCOND)
+        _rel_close(X, np.linalg.pinv(A, rcond=PINV_RCOND), 1e-11)
+        assert np.allclose(A @ X @ A, A, atol=1e-12)
+        assert np.allclose(X @ A @ X, X, atol=1e-12)
+        assert np.allclose((A @ X).T, A @ X, atol=1e-12)
+        assert np.allclose((X @ A).T, X @ A, atol=1e-12)
+        # a Fortran-ordered copy gives the same pseudoinverse
+        _rel_close(linalg.pinv(np.asfortranarray(A), PINV_RCOND), X, 1e-13)
+
+
+@PROPERTY
+@given(m=st.integers(1, 12), n=st.integers(1, 12), seed=st.integers(0, 2**32 - 1),
+       order=st.sampled_from(["C", "F", "strided"]))
+def test_mv_mtv_equal_numpy(m, n, seed, order):
+    rng = np.random.default_rng(seed)
+    A = rng.normal(size=(m, n))
+    if order == "F":
+        A = np.asfortranarray(A)
+    elif order == "strided":
+        A = rng.normal(size=(2 * m, 2 * n))[::2, ::2]  # a non-contiguous view (for m, n > 1)
+    x, z = rng.normal(size=n), rng.normal(size=m)
+    assert np.allclose(linalg.mv(A, x), A @ x, rtol=1e-13, atol=1e-13)
+    assert np.allclose(linalg.mtv(A, z), A.T @ z, rtol=1e-13, atol=1e-13)
+
+
+@PROPERTY
+@given(n=st.integers(1, 9), seed=st.integers(0, 2**32 - 1))
+def test_symmetrize_upper_copies_upper_triangle(n, seed):
+    rng = np.random.default_rng(seed)
+    M = rng.normal(size=(n, n))
+    expected = np.triu(M) + np.triu(M, 1).T
+    out = linalg.symmetrize_upper(M)
+    assert out is M  # in place
+    assert np.array_equal(M, expected)
+
+
+def test_symmetrized_mass_matrix_is_pinocchios_full_matrix(model):
+    """The model's M (upper triangle of crba, symmetrised) is symmetric and equals M q̈ from RNEA."""
+    import pinocchio as pin
+
+    q = model.random_configurations(1, seed=12)[0]
+    M = model.mass_matrix(q)
+    assert np.array_equal(M, M.T)
+    ddq = np.arange(1.0, 8.0)
+    data = model.pin_model.createData()
+    # M q̈ = rnea(q, 0, q̈) − g(q)
+    Mq = pin.rnea(model.pin_model, data, q, np.zeros(7), ddq) - pin.computeGeneralizedGravity(model.pin_model, data, q)
+    _rel_close(M @ ddq, Mq, 1e-12)
+
+
+# -- the controllers, side by side -----------------------------------------------------------
+
+CASES = [("tidfl", {}), ("tpid", {})] + [("tac", {"projection": p}) for p in ("fig3", "eq26")]
+
+
+def _inputs(model, steps, seed=0):
+    """(q, dq, ref, terms) per step: q near Q_REG, random dq, the reference of an admittance
+    driven by random wrenches towards a nearby x_d (the compiled one: its x_c, ẋ_c, ẍ_c are
+    contiguous arrays, as in a trial)."""
+    rng = np.random.default_rng(seed)
+    adm = Admittance(backend="compiled")
+    x_d = model.fkm(Q_REG + 0.1)
+    adm.reset(x_d, model.fkm(Q_REG))
+    zero8 = np.zeros(8)
+    out = []
+    for _ in range(steps):
+        q = Q_REG + 0.05 * rng.normal(size=7)
+        dq = 0.3 * rng.normal(size=7)
+        terms = model.terms(q, dq)
+        wrench = np.concatenate((5.0 * rng.normal(size=3), 0.5 * rng.normal(size=3)))
+        ref = adm.step(x_d, zero8, zero8, wrench, P(terms.x))
+        out.append((q, dq, ref, terms))
+    return out
+
+
+def _pair(name, options, **extra):
+    return {b: make_controller(name, backend=b, **options, **extra) for b in ("compiled", "numpy")}
+
+
+@pytest.mark.parametrize("k_null", [0.0, 1.0])
+@pytest.mark.parametrize("name, options", CASES, ids=[f"{n}-{o.get('projection', '')}".rstrip("-") for n, o in CASES])
+def test_compiled_law_equals_numpy_law_along_a_sequence(model, name, options, k_null):
+    ctrls = _pair(name, options, null_space_damping=k_null, integral_limit=SMALL_LIMIT)
+    seen_projected, seen_free, seen_clipped = False, False, False
+    for k, (q, dq, ref, terms) in enumerate(_inputs(model, 100)):
+        cmds = {b: c.step(q, dq, ref, terms, k) for b, c in ctrls.items()}
+        a, b = cmds["compiled"], cmds["numpy"]
+        _rel_close(a.tau, b.tau, 1e-9)
+        assert set(a.diagnostics) == set(b.diagnostics)
+        da, db = a.diagnostics, b.diagnostics
+        assert da["cond_M"] == pytest.approx(db["cond_M"], rel=1e-9)
+        _rel_close(ctrls["compiled"].integral, ctrls["numpy"].integral, 1e-12)
+        seen_clipped |= bool(np.any(np.abs(ctrls["numpy"].integral) == SMALL_LIMIT))
+        if name == "tac":
+            assert da["bounds_valid"] == db["bounds_valid"] is True
+            assert da["cond_MD"] == pytest.approx(db["cond_MD"], rel=1e-9)
+            assert da["beta_min"] == pytest.approx(db["beta_min"], rel=1e-9)
+            assert da["beta_max"] == pytest.approx(db["beta_max"], rel=1e-9)
+            _rel_close(da["a_hat"], db["a_hat"], 1e-9)  # â before this step's update
+            assert np.array_equal(np.asarray(da["projected"]), np.asarray(db["projected"]))
+            _rel_close(ctrls["compiled"].a_hat, ctrls["numpy"].a_hat, 1e-9)  # after it
+            seen_projected |= bool(np.any(db["projected"]))
+            seen_free |= not bool(np.all(db["projected"]))
+    assert seen_clipped  # the saturation of the integral was exercised
+    if name == "tac":
+        assert seen_projected and seen_free  # both branches of the adaptation were exercised
+
+
+def _closed_form_tac_without_conditioning(ctrl, dq, ref, terms):
+    """τ of eq. 24 with Y â = 0 from a fresh integral, by NumPy from the formulas."""
+    J, M = terms.J, terms.M
+    Jp = np.linalg.pinv(J, rcond=PINV_RCOND)
+    x_err = terms.x_vec - ref.x_c_vec
+    x_err_dot = J @ dq - ref.x_c_dot
+    integral = np.clip(ctrl.Ts * x_err, -ctrl.integral_limit, ctrl.integral_limit)
+    kp, kd, ki = (np.diag(K) for K in (ctrl.K_Pq, ctrl.K_Dq, ctrl.K_Iq))
+    a_x = ref.x_c_ddot - Jp.T @ (kp * (Jp @ x_err) + kd * (Jp @ x_err_dot) + ki * (Jp @ integral))
+    dq_r = Jp @ (ref.x_c_dot - ctrl.alpha * x_err)
+    ddq_r = Jp @ (ref.x_c_ddot - ctrl.alpha * x_err_dot - terms.J_dot @ dq)
+    tau = J.T @ a_x + M @ ddq_r + terms.C @ dq_r + terms.g
+    return tau - ctrl.null_space_damping * (dq - Jp @ (J @ dq))
+
+
+@pytest.mark.parametrize("projection", ["fig3", "eq26"])
+@pytest.mark.parametrize("k_null", [0.0, 1.0])
+def test_tac_bounds_collapse_freezes_and_drops_conditioning(model, projection, k_null):
+    """cond(M) ≤ 1.5: both backends report bounds_valid False, keep â, apply no D̄, agree."""
+    rng = np.random.default_rng(4)
+    (q, dq, ref, terms), = _inputs(model, 1, seed=4)
+    E = rng.normal(size=(7, 7))
+    M = np.eye(7) + 0.02 * (E + E.T)
+    eig = np.linalg.eigvalsh(M)
+    assert eig[-1] / eig[0] <= 1.5
+    iso = dataclasses.replace(terms, M=M)
+    ctrls = _pair("tac", {"projection": projection}, null_space_damping=k_null)
+    expected = _closed_form_tac_without_conditioning(ctrls["numpy"], dq, ref, iso)
+    cmds = {b: c.step(q, dq, ref, iso, 0) for b, c in ctrls.items()}
+    for backend, cmd in cmds.items():
+        d = cmd.diagnostics
+        assert d["bounds_valid"] is False, backend
+        assert not np.any(d["projected"])
+        assert d["beta_min"] >= d["beta_max"]
+        assert d["cond_MD"] == pytest.approx(eig[-1] / eig[0], rel=1e-9)
+        assert d["cond_M"] == pytest.approx(eig[-1] / eig[0], rel=1e-9)
+        assert np.array_equal(ctrls[backend].a_hat, ctrls[backend].a_hat0)
+        _rel_close(cmd.tau, expected, 1e-9)
+    _rel_close(cmds["compiled"].tau, cmds["numpy"].tau, 1e-9)
+    # a second step still leaves â where it was
+    for c in ctrls.values():
+        c.step(q, dq, ref, iso, 1)
+        assert np.array_equal(c.a_hat, c.a_hat0)
+
+
+# -- non-finite inputs ---------------------------------------------------------------------
+
+
+def _poison(q, dq, ref, field):
+    q, dq = q.copy(), dq.copy()
+    if field == "q":
+        q[3] = np.nan
+    elif field == "dq":
+        dq[1] = np.nan
+    else:
+        attr = {"x_c": "x_c_vec", "wrench": "wrench_c"}.get(field, field)
+        value = getattr(ref, attr).copy()
+        value[2] = np.inf if field == "x_c_ddot" else np.nan
+        ref = dataclasses.replace(ref, **{attr: value})
+    return q, dq, ref
+
+
+@pytest.mark.parametrize("backend", ["compiled", "numpy"])
+@pytest.mark.parametrize("field", ["q", "dq", "x_c", "x_c_dot", "x_c_ddot", "wrench"])
+@pytest.mark.parametrize("name", ["tidfl", "tpid", "tac"])
+def test_non_finite_input_names_offender_and_leaves_state(model, name, field, backend):
+    ctrl = make_controller(name, backend=backend)
+    seq = _inputs(model, 6, seed=2)
+    for k, (q, dq, ref, terms) in enumerate(seq[:5]):
+        ctrl.step(q, dq, ref, terms, k)
+    integral = ctrl.integral.copy()
+    a_hat = ctrl.a_hat.copy() if name == "tac" else None
+    assert np.abs(integral).max() > 0
+    q, dq, ref = _poison(*seq[5][:3], field)
+    with pytest.raises(NonFiniteError) as info:
+        ctrl.step(q, dq, ref, seq[5][3], 5)
+    assert info.value.what == field and info.value.step == 5
+    assert np.array_equal(ctrl.integral, integral)
+    if name == "tac":
+        assert np.array_equal(ctrl.a_hat, a_hat)
+    # and the controller goes on as its twin that never saw the bad step
+    twin = make_controller(name, backend=backend)
+    for k, (q, dq, ref, terms) in enumerate(seq[:5]):
+        twin.step(q, dq, ref, terms, k)
+    q, dq, ref, terms = seq[5]
+    assert np.array_equal(ctrl.step(q, dq, ref, terms, 5).tau, twin.step(q, dq, ref, terms, 5).tau)
+
+
+def test_kernels_report_non_finite_without_touching_state(model):
+    """The kernels themselves: ok False, NaN torque, integral and â untouched."""
+    from dqadmittance.compiled import inner
+
+    (q, dq, ref, terms), = _inputs(model, 1)
+    bad = dq.copy()
+    bad[0] = np.nan
+    integral, limit = np.full(8, 1e-3), np.ones(8)
+    g = (np.ones(7), np.ones(7), np.ones(7))
+    ok, tau, cond = inner.tpid_step(bad, terms.x_vec, terms.J, terms.M, terms.g, ref.x_c_vec, ref.x_c_dot,
+                                    ref.x_c_ddot, ref.wrench_c, integral, limit, 0.005, *g, PINV_RCOND, 0.0)
+    assert not ok and np.isnan(tau).all() and np.isnan(cond)
+    assert np.array_equal(integral, np.full(8, 1e-3))
+    a_hat = np.full(7, 0.1)
+    out = inner.tac_step(bad, terms.x_vec, terms.J, terms.J_dot, terms.M, terms.C, terms.g, ref.x_c_vec, ref.x_c_dot,
+                         ref.x_c_ddot, ref.wrench_c, integral, limit, 0.005, *g, PINV_RCOND, 0.0, a_hat, 0.5,
+                         np.full(7, 0.1), np.full(7, 10.0), True)
+    assert out[0] is False and np.isnan(out[1]).all() and out[8] is False
+    assert np.array_equal(a_hat, np.full(7, 0.1)) and np.array_equal(integral, np.full(8, 1e-3))
+
+
+def test_invalid_controller_backend_raises():
+    for name in ("tidfl", "tpid", "tac"):
+        with pytest.raises(InvalidInputError, match="backend"):
+            make_controller(name, backend="cuda")
+
+
+@pytest.mark.parametrize("name", ("tidfl", "tpid", "tac"))
+def test_compiled_step_takes_references_of_mixed_memory_layouts(name):
+    """The NumPy admittance with a moving x_d gives x_c_vec as a column view and x_c_dot,
+    x_c_ddot as new arrays: the compiled inner loop must take them (regression), and agree with
+    the NumPy inner loop."""
+    from dqrobotics import P
+
+    from dqadmittance.admittance import Admittance
+    from dqadmittance.controllers import make_controller
+    from dqadmittance.sim.testbed import lwr4_model
+
+    model = lwr4_model(armature=0.1)
+    q = np.array([0.1, 0.6, 1.4, -1.4, 0.2, 0.3, 0.1])
+    dq = np.full(7, 0.05)
+    terms = model.terms(q, dq)
+    adm = Admittance(backend="numpy")
+    adm.reset(terms.x, terms.x)
+    ref = adm.step(terms.x, np.full(8, 1e-3), np.full(8, -2e-3), np.array([0.5, -0.2, 1.0, 0.01, 0.0, -0.02]), P(terms.x))
+    assert not ref.x_c_vec.flags["C_CONTIGUOUS"] and ref.x_c_dot.flags["C_CONTIGUOUS"]
+    a = make_controller(name).step(q, dq, ref, terms, 0)
+    b = make_controller(name, backend="numpy").step(q, dq, ref, terms, 0)
+    assert np.abs(a.tau - b.tau).max() <= 1e-9 * np.abs(b.tau).max()
