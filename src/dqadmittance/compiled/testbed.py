@@ -138,3 +138,17 @@ def backward_difference(q, q_prev, dq_prev, ddq_prev, inv_ts, alpha):
             ddq[i] = (v - dq_prev[i]) * inv_ts
         dq[i] = v
     return dq, ddq
+
+
+@njit(cache=True)
+def clip_finite(tau, tau_max):
+    """(τ clipped to ±τ_max (new array), τ finite) — the plant's own motor limit."""
+    n = tau.shape[0]
+    out = np.empty(n)
+    for i in range(n):
+        v = tau[i]
+        if not math.isfinite(v):
+            return out, False
+        hi = tau_max[i]
+        out[i] = hi if v > hi else (-hi if v < -hi else v)
+    return out, True

@@ -35,8 +35,6 @@ so a payload of mass m at rest reads ``f = R_sᵀ m g`` (−4.3 N along the worl
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 import mujoco
@@ -138,7 +136,6 @@ class MujocoPlant(Plant):
         p = self.robot.params
         self.n = p.n
         self.tau_max = p.tau_max.copy()
-        self._neg_tau_max = -self.tau_max
         xml = self.robot.mjcf(
             damping=cfg.friction_viscous_fraction * p.viscous,
             frictionloss=cfg.friction_coulomb_fraction * p.coulomb,
@@ -185,7 +182,7 @@ class MujocoPlant(Plant):
         lo, hi = int(self._bad_idx.min()), int(self._bad_idx.max()) + 1
         if hi - lo != len(_BAD_WARNINGS):  # pragma: no cover - MuJoCo's enum keeps them adjacent
             raise RuntimeError("MuJoCo's BADQPOS/BADQVEL/BADQACC warnings are not adjacent")
-        self._bad_slice = slice(lo, hi)
+        self._bad_lo = lo
         self._sensor_flag = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
         m.opt.disableflags |= self._sensor_flag  # sensors are evaluated only in measure()
         self._rng = np.random.default_rng(self.seed)
@@ -263,9 +260,10 @@ class MujocoPlant(Plant):
     def measure(self) -> Measurement:
         self._sync_payload()
         opt = self._opt
-        opt.disableflags &= ~self._sensor_flag
+        flags = opt.disableflags
+        opt.disableflags = flags & ~self._sensor_flag
         mujoco.mj_forward(self.model, self.data)
-        opt.disableflags |= self._sensor_flag
+        opt.disableflags = flags
         self._forwarded = True  # position and velocity stages of this state are current
         # encoders; F/T: environment on the effector, sensor frame, tool weight removed (module
         # docstring), bias, noise and low-pass — one compiled call
@@ -299,12 +297,13 @@ class MujocoPlant(Plant):
         its ``MjData``: write to ``data`` between ``measure()`` and ``apply()`` only through
         :meth:`reset` (or set ``_forwarded = False``), or the reused stages are stale.
         """
+        tau_in = tau
         tau = np.asarray(tau, dtype=float)
         if tau.shape != (self.n,):
             raise InvalidInputError(f"tau must have shape ({self.n},), got {tau.shape}")
-        if not math.isfinite(float(tau @ tau)) and not np.isfinite(tau).all():
-            raise DivergenceError(f"non-finite torque {tau}", self._steps)
-        tau = np.minimum(np.maximum(tau, self._neg_tau_max), self.tau_max)
+        tau, finite = _kernel.clip_finite(tau, self.tau_max)
+        if not finite:
+            raise DivergenceError(f"non-finite torque {np.asarray(tau_in)}", self._steps)
         self._sync_payload()
         self._ctrl[:] = tau
         m, d = self.model, self.data
@@ -325,7 +324,8 @@ class MujocoPlant(Plant):
         self._steps += 1
         # MuJoCo resets the state itself on a NaN/huge qpos, qvel or qacc: its warning counters
         # are the reliable signal (a finite check on the state afterwards would miss the reset).
-        if self._warnings[self._bad_slice].any():
+        w = self._warnings
+        if w[self._bad_lo] or w[self._bad_lo + 1] or w[self._bad_lo + 2]:
             counts = self.data.warning.number[self._bad_idx]
             names = [mujoco.mjtWarning(int(i)).name for i, c in zip(self._bad_idx, counts) if c]
             raise DivergenceError(f"MuJoCo warning {', '.join(names)}: the simulation is unstable", self._steps)
