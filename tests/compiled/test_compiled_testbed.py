@@ -227,3 +227,21 @@ def test_safety_divergence_and_bad_inputs(robot):
         safety.check(np.zeros(7), np.zeros((7, 1)))
     with pytest.raises(InvalidInputError):
         safety.check(np.zeros(8), np.zeros(8))
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.lists(st.floats(-100.0, 100.0), min_size=7, max_size=7))
+def test_clip_finite_matches_numpy_clip(values):
+    tau = np.array(values)
+    tau_max = np.array([176.0, 176.0, 100.0, 100.0, 100.0, 38.0, 38.0])
+    out, finite = kernel.clip_finite(tau, tau_max)
+    assert finite
+    assert np.array_equal(out, np.clip(tau, -tau_max, tau_max))
+
+
+@pytest.mark.parametrize("bad", (np.nan, np.inf, -np.inf))
+def test_clip_finite_flags_non_finite(bad):
+    tau = np.zeros(7)
+    tau[4] = bad
+    _, finite = kernel.clip_finite(tau, np.ones(7))
+    assert not finite
