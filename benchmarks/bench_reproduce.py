@@ -36,9 +36,10 @@ def run(args: list[str]) -> dict:
 
 def main() -> None:
     parser = argparse.ArgumentParser()
-    parser.add_argument("--full", action="store_true", help="also the full default reproduction (~7 min)")
+    parser.add_argument("--full", action="store_true", help="also the full default reproduction (a few minutes)")
     parser.add_argument("--jobs", type=int, default=None)
     parser.add_argument("--from-timing", metavar="FILE", help="also report an existing full run's timing.json (e.g. results/timing.json)")
+    parser.add_argument("--label", default="full default run", help="row label of --from-timing (say where it ran)")
     opts = parser.parse_args()
     jobs = ["--jobs", str(opts.jobs)] if opts.jobs else []
     sizes = [("1 pair per q0 (9 campaign trials)", ["--trials-per-start", "1"]), ("2 pairs per q0 (18 campaign trials)", ["--trials-per-start", "2"])]
@@ -61,7 +62,7 @@ def main() -> None:
     if opts.from_timing:
         t = json.loads(Path(opts.from_timing).read_text())
         lines.append(
-            f"| full default run ({opts.from_timing}) | {t['trials_run']} | {t['trials_wall_s']:.1f} | "
+            f"| {opts.label} | {t['trials_run']} | {t['trials_wall_s']:.1f} | "
             f"{t['analysis_wall_s']:.1f} | {t['total_wall_s']:.1f} | {t['trials_per_minute']:.1f} |"
         )
     body = "\n".join(lines) + "\n\nTarget: whole default reproduction ≤ 5 minutes."

@@ -93,7 +93,7 @@ def table(rows, duration: float, preset: str, warmup: float, rounds: int) -> str
         f"Trial of {duration:g} s simulated, preset `{preset}`, Ts = 5 ms, {cfg.integrator} at "
         f"{cfg.timestep * 1e3:g} ms, payload 0.44 kg (1 s → 6 s); {rounds} rounds, every loop once per "
         f"round (interleaved), after a warm-up of {warmup:.1f} s (loading the compiled kernels from "
-        "Numba's cache; compiling them the first time after an install takes about a minute more):",
+        "Numba's cache; the first run after an install compiles them, see docs/CONTROLLERS.md):",
         "",
         "| loop | real-time factor, median (min–max) | wall µs per control step, median | status |",
         "|---|---:|---:|---|",
@@ -102,6 +102,17 @@ def table(rows, duration: float, preset: str, warmup: float, rounds: int) -> str
         lines.append(
             f"| {name} | {np.median(rtf):.1f}× ({rtf.min():.1f}–{rtf.max():.1f}) | {np.median(us):.0f} | {status} |"
         )
+    plant = next(us for name, _, us, _ in rows if name == "MuJoCo plant alone")
+    tac = next(us for name, _, us, _ in rows if name == "tac")
+    tac_np = next(us for name, _, us, _ in rows if name == "tac (backend numpy)")
+    lines += [
+        "",
+        f"Per control step, in this run: the TAC trial costs {np.median(tac / plant):.1f}× the MuJoCo plant "
+        f"alone (median of the per-round ratios; the plant is 5 sub-steps and a forward pass for the "
+        f"sensors), and the NumPy reference path {np.median(tac_np / tac):.1f}× the compiled loop. The "
+        f"machine is shared and its speed comes in phases (the plant alone ranged "
+        f"{plant.min():.0f}–{plant.max():.0f} µs per step here), hence the spread of the rows.",
+    ]
     return "\n".join(lines)
 
 
