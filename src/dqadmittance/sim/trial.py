@@ -11,6 +11,10 @@ spec. Each step k (t = k Ts):
    ``plant.apply(τ)``, then the safety monitor checks the new true state; 7. log row k
    (``q_true`` of row k is the true state at t_k, before the step).
 
+For the built-in controllers steps 4–7 run as one compiled call per step
+(:func:`dqadmittance.compiled.loop.closed_loop_step`, bit-identical to the object-by-object
+loop); ``run_trial(..., backend="numpy")`` runs the NumPy reference path instead.
+
 A diverging trial (non-finite values, MuJoCo instability, speed beyond the bound) stops with
 :class:`~dqadmittance.errors.DivergenceError` whose ``log`` is the partial :class:`TrialLog`
 (``meta["status"] == "diverged"``), or returns it with ``on_divergence="return"``.
