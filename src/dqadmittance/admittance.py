@@ -82,7 +82,7 @@ class Admittance:
             or ``"numpy"`` (the readable reference path below; the two are tested equal).
 
     Attributes:
-        y, y_dot: the current state ``vec6 log(x_c* x_d)`` and its rate, shape (6,) (views).
+        y, y_dot: the current state ``vec6 log(x_c* x_d)`` and its rate, shape (6,) (copies).
     """
 
     def __init__(
@@ -129,11 +129,13 @@ class Admittance:
 
     @property
     def y(self) -> np.ndarray:
-        return self._state[:6]
+        """The current ``vec6 log(x_c* x_d)``, shape (6,) (a copy)."""
+        return self._state[:6].copy()
 
     @property
     def y_dot(self) -> np.ndarray:
-        return self._state[6:]
+        """Its rate, shape (6,) (a copy)."""
+        return self._state[6:].copy()
 
     def reset(self, x_d: DQ, x_c0: DQ) -> None:
         """Start from ``x_c(0) = x_c0`` at rest (``ẏ = 0``): ``y = vec6 log(x_c0* x_d)``."""
@@ -181,7 +183,7 @@ class Admittance:
 
     def _step_numpy(self, x_d: DQ, x_d_dot, x_d_ddot, w, r_eff: DQ) -> CompliantReference:
         """The reference implementation of :meth:`step` (``backend="numpy"``)."""
-        y, y_dot = self.y.copy(), self.y_dot.copy()
+        y, y_dot = self.y, self.y_dot
         # wrench in the compliant frame: r_eff^c = r_c* r_eff (eq. after 18)
         wrench_c = _rotate_wrench(vec4(conj(P(self._x_c)) * r_eff), w)
         gamma = _gamma_log(y, wrench_c)
