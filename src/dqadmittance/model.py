@@ -80,7 +80,6 @@ class RobotModel:
         self.pin_model = build_pinocchio_model(params, self.armature)
         self.pin_data = self.pin_model.createData()
         self.effector_frame_id = self.pin_model.getFrameId(EFFECTOR_FRAME)
-        self._lower = np.tril_indices(self.n, -1)
 
     # -- limits ---------------------------------------------------------------------------
     @property
@@ -113,10 +112,10 @@ class RobotModel:
         return ModelTerms(x=x, x_vec=x_vec, J=J, J_dot=J_dot, M=M.copy(), C=C.copy(), g=g.copy())
 
     def _raw_terms(self, q: np.ndarray, dq: np.ndarray):
-        """``(x_vec, J, J̇, M, C, g, x)`` with no input checks and no copies: M, C and g are
-        Pinocchio's own buffers (M symmetrised in place), valid until the next call on this
-        model. For the compiled trial loop, which consumes them at once; :meth:`terms` is the
-        public form."""
+        """``(x_vec, J, J̇, M, C, g, x)`` with no input checks and no copies of what the
+        libraries return (M symmetrised in place; depending on the Pinocchio version these may
+        be its own buffers, valid until the next call on this model). For the compiled trial
+        loop, which consumes them at once; :meth:`terms` is the public form."""
         kin, model, data = self.kinematics, self.pin_model, self.pin_data
         x = kin.fkm(q)
         return (

@@ -226,3 +226,25 @@ def test_non_finite_desired_motion_is_refused(backend, which):
         adm.step(x, rates["x_d_dot"], rates["x_d_ddot"], np.zeros(6), DQ([1.0, 0, 0, 0]))
     assert info.value.what == which
     assert np.array_equal(adm.y, np.zeros(6))  # nothing advanced
+
+
+def test_kernel_cache_is_keyed_by_the_sources(tmp_path, monkeypatch):
+    """Numba watches only each function's own file; the cache directory is keyed by a hash of
+    every source the kernels depend on, so an edit to any of them recompiles."""
+    import dqadmittance.compiled as compiled
+
+    a, b = tmp_path / "a.py", tmp_path / "b.py"
+    a.write_text("x = 1\n")
+    b.write_text("y = 2\n")
+    monkeypatch.setattr(compiled, "_SOURCES", (a, b))
+    before = compiled._source_hash()
+    b.write_text("y = 3\n")
+    assert compiled._source_hash() != before
+    assert {p.name for p in compiled._SOURCES} == {"a.py", "b.py"}
+    monkeypatch.undo()
+    names = {p.name for p in compiled._SOURCES}
+    assert {"admittance.py", "inner.py", "linalg.py", "loop.py", "testbed.py", "dq.py"} <= names
+    if compiled.CACHE_DIR is not None:  # (NUMBA_CACHE_DIR unset)
+        assert compiled.CACHE_DIR.name == f"numba-{compiled._source_hash()}"
+        cache_path = kernel.exp_and_derivatives._cache._cache_path
+        assert str(compiled.CACHE_DIR) in cache_path

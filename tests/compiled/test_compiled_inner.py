@@ -141,20 +141,20 @@ def test_compiled_law_equals_numpy_law_along_a_sequence(model, name, options, k_
     for k, (q, dq, ref, terms) in enumerate(_inputs(model, 100)):
         cmds = {b: c.step(q, dq, ref, terms, k) for b, c in ctrls.items()}
         a, b = cmds["compiled"], cmds["numpy"]
-        _rel_close(a.tau, b.tau, 1e-9)
+        _rel_close(a.tau, b.tau, 1e-12)
         assert set(a.diagnostics) == set(b.diagnostics)
         da, db = a.diagnostics, b.diagnostics
-        assert da["cond_M"] == pytest.approx(db["cond_M"], rel=1e-9)
+        assert da["cond_M"] == pytest.approx(db["cond_M"], rel=1e-11)
         _rel_close(ctrls["compiled"].integral, ctrls["numpy"].integral, 1e-12)
         seen_clipped |= bool(np.any(np.abs(ctrls["numpy"].integral) == SMALL_LIMIT))
         if name == "tac":
             assert da["bounds_valid"] == db["bounds_valid"] is True
-            assert da["cond_MD"] == pytest.approx(db["cond_MD"], rel=1e-9)
-            assert da["beta_min"] == pytest.approx(db["beta_min"], rel=1e-9)
-            assert da["beta_max"] == pytest.approx(db["beta_max"], rel=1e-9)
-            _rel_close(da["a_hat"], db["a_hat"], 1e-9)  # â before this step's update
+            assert da["cond_MD"] == pytest.approx(db["cond_MD"], rel=1e-11)
+            assert da["beta_min"] == pytest.approx(db["beta_min"], rel=1e-11)
+            assert da["beta_max"] == pytest.approx(db["beta_max"], rel=1e-11)
+            _rel_close(da["a_hat"], db["a_hat"], 1e-12)  # â before this step's update
             assert np.array_equal(np.asarray(da["projected"]), np.asarray(db["projected"]))
-            _rel_close(ctrls["compiled"].a_hat, ctrls["numpy"].a_hat, 1e-9)  # after it
+            _rel_close(ctrls["compiled"].a_hat, ctrls["numpy"].a_hat, 1e-12)  # after it
             seen_projected |= bool(np.any(db["projected"]))
             seen_free |= not bool(np.all(db["projected"]))
     assert seen_clipped  # the saturation of the integral was exercised
@@ -196,11 +196,11 @@ def test_tac_bounds_collapse_freezes_and_drops_conditioning(model, projection, k
         assert d["bounds_valid"] is False, backend
         assert not np.any(d["projected"])
         assert d["beta_min"] >= d["beta_max"]
-        assert d["cond_MD"] == pytest.approx(eig[-1] / eig[0], rel=1e-9)
-        assert d["cond_M"] == pytest.approx(eig[-1] / eig[0], rel=1e-9)
+        assert d["cond_MD"] == pytest.approx(eig[-1] / eig[0], rel=1e-11)
+        assert d["cond_M"] == pytest.approx(eig[-1] / eig[0], rel=1e-11)
         assert np.array_equal(ctrls[backend].a_hat, ctrls[backend].a_hat0)
-        _rel_close(cmd.tau, expected, 1e-9)
-    _rel_close(cmds["compiled"].tau, cmds["numpy"].tau, 1e-9)
+        _rel_close(cmd.tau, expected, 1e-12)
+    _rel_close(cmds["compiled"].tau, cmds["numpy"].tau, 1e-12)
     # a second step still leaves â where it was
     for c in ctrls.values():
         c.step(q, dq, ref, iso, 1)
@@ -298,4 +298,49 @@ def test_compiled_step_takes_references_of_mixed_memory_layouts(name):
     assert not ref.x_c_vec.flags["C_CONTIGUOUS"] and ref.x_c_dot.flags["C_CONTIGUOUS"]
     a = make_controller(name).step(q, dq, ref, terms, 0)
     b = make_controller(name, backend="numpy").step(q, dq, ref, terms, 0)
-    assert np.abs(a.tau - b.tau).max() <= 1e-9 * np.abs(b.tau).max()
+    assert np.abs(a.tau - b.tau).max() <= 1e-12 * np.abs(b.tau).max()
+
+
+def test_state_assignment_is_validated_and_stored_as_float():
+    from dqadmittance.controllers import TAC
+
+    c = TAC()
+    c.a_hat = np.zeros(7, dtype=int)  # an int array would be truncated in place by the kernel
+    c.integral = [0] * 8
+    assert c.a_hat.dtype == np.float64 and c.integral.dtype == np.float64
+    assert c.a_hat.flags["WRITEABLE"] and c.integral.flags["C_CONTIGUOUS"]
+    with pytest.raises(InvalidInputError, match="a_hat"):
+        c.a_hat = np.zeros(6)
+    with pytest.raises(InvalidInputError, match="integral"):
+        c.integral = np.full(8, np.nan)
+    with pytest.raises(InvalidInputError, match="projection"):
+        c.projection = "eq27"
+
+
+def test_compiled_step_updates_state_in_place_and_follows_a_changed_projection(model):
+    """The projection may be switched after construction (both backends follow it), and the
+    compiled step advances ``a_hat`` / ``integral`` in the arrays the controller holds."""
+    q, dq = Q_REG, np.full(7, 0.2)
+    terms = model.terms(q, dq)
+    adm = Admittance()
+    adm.reset(model.fkm(Q_REG + 0.05), terms.x)
+    ref = adm.step(model.fkm(Q_REG + 0.05), np.zeros(8), np.zeros(8), np.array([1.0, -2.0, 0.5, 0.0, 0.01, 0.0]), P(terms.x))
+    outs = {}
+    for backend in ("compiled", "numpy"):
+        c = make_controller("tac", backend=backend)
+        c.projection = "eq26"
+        held_a, held_i = c.a_hat, c.integral
+        a0 = c.a_hat.copy()
+        cmd = c.step(q, dq, ref, terms, 0)
+        outs[backend] = (cmd, c.a_hat.copy())
+        assert not np.array_equal(c.a_hat, a0)  # it adapted
+        if backend == "compiled":
+            assert held_a is c.a_hat and held_i is c.integral  # in place
+    (ca, aa), (cb, ab) = outs["compiled"], outs["numpy"]
+    assert np.array_equal(ca.diagnostics["projected"], cb.diagnostics["projected"])
+    _rel_close(aa, ab, 1e-12)
+    _rel_close(ca.tau, cb.tau, 1e-12)
+    eq26_flags = ca.diagnostics["projected"]
+    fig3 = make_controller("tac")
+    fig3_flags = fig3.step(q, dq, ref, terms, 0).diagnostics["projected"]
+    assert not np.array_equal(eq26_flags, fig3_flags)  # the switch mattered at this state

@@ -230,7 +230,7 @@ def test_safety_divergence_and_bad_inputs(robot):
 
 
 @settings(max_examples=50, deadline=None)
-@given(st.lists(st.floats(-100.0, 100.0), min_size=7, max_size=7))
+@given(st.lists(st.floats(-300.0, 300.0), min_size=7, max_size=7))
 def test_clip_finite_matches_numpy_clip(values):
     tau = np.array(values)
     tau_max = np.array([176.0, 176.0, 100.0, 100.0, 100.0, 38.0, 38.0])

@@ -85,9 +85,9 @@ def test_fused_loop_equals_object_loop_and_numpy_backend(monkeypatch, loops_run,
     assert loops_run[-1] == "object"
     assert ref.fields == fused.fields
     for key in ("tau_cmd", "tau_applied"):
-        _rows_rel(fused[key], ref[key], 1e-9)
+        _rows_rel(fused[key], ref[key], 1e-12)
     for key in [k for k in ref.fields if k.startswith("diag_cond")]:
-        assert np.allclose(fused[key], ref[key], rtol=1e-9, atol=0), key
+        assert np.allclose(fused[key], ref[key], rtol=1e-11, atol=0), key
     for key in ref.fields:
         a, b = fused[key], ref[key]
         assert a.dtype == b.dtype and a.shape == b.shape, key
@@ -95,13 +95,13 @@ def test_fused_loop_equals_object_loop_and_numpy_backend(monkeypatch, loops_run,
             assert np.array_equal(a, b), key
         else:
             scale = max(float(np.abs(b).max()), 1e-300)
-            assert np.abs(a - b).max() <= 1e-9 * scale, key
+            assert np.abs(a - b).max() <= 1e-11 * scale, key
     assert (fused.meta["backend"], ref.meta["backend"]) == ("compiled", "numpy")
     meta_a = {k: v for k, v in fused.meta.items() if k not in ("safety", "backend")}
     meta_b = {k: v for k, v in ref.meta.items() if k not in ("safety", "backend")}
     assert meta_a == meta_b
     sa, sb = fused.meta["safety"], ref.meta["safety"]
-    assert sa["max_speed_ratio"] == pytest.approx(sb["max_speed_ratio"], rel=1e-9)
+    assert sa["max_speed_ratio"] == pytest.approx(sb["max_speed_ratio"], rel=1e-12)
     assert {k: v for k, v in sa.items() if k != "max_speed_ratio"} == {k: v for k, v in sb.items() if k != "max_speed_ratio"}
 
 
@@ -126,11 +126,13 @@ def test_bad_backend_raises():
 # -- the plant reuses measure()'s forward pass -----------------------------------------------
 
 
-@pytest.mark.parametrize("integrator", ["implicitfast", "RK4", "Euler"])
-def test_reusing_the_forward_pass_equals_plain_mj_step(integrator):
+@pytest.mark.parametrize(
+    "integrator, Ts", [("implicitfast", 0.005), ("implicit", 0.005), ("RK4", 0.005), ("Euler", 0.005), ("implicitfast", 0.001)]
+)
+def test_reusing_the_forward_pass_equals_plain_mj_step(integrator, Ts):
     cfg = get_preset("lwr4").replace(integrator=integrator)
     payload = Payload(0.44, 0.06, t_on=0.1, t_off=0.35)  # the schedule changes the model twice
-    reuse, plain = (MujocoPlant(cfg, payload=payload, seed=3) for _ in range(2))
+    reuse, plain = (MujocoPlant(cfg, Ts=Ts, payload=payload, seed=3) for _ in range(2))
     for p in (reuse, plain):
         p.reset(Q0)
     freq = np.arange(1, 8) / 2.0
@@ -247,6 +249,10 @@ class FaultyPlant(Plant):
             q = m.q.copy()
             q[2] = np.nan
             return Measurement(m.t, q, m.wrench)
+        if self.field == "huge wrench":  # finite, but the torque's squared norm overflows
+            wrench = m.wrench.copy()
+            wrench[0] = 1e200
+            return Measurement(m.t, m.q, wrench)
         wrench = m.wrench.copy()
         wrench[1] = np.nan
         return Measurement(m.t, m.q, wrench)
@@ -296,3 +302,28 @@ def test_non_finite_joint_reading_stops_both_loops_the_same_way(monkeypatch, loo
         assert log.meta["status"] == "diverged" and len(log) == 20 and log.meta["stop_step"] == 20
         assert log.meta["reason"].startswith("non-finite q at step 20")
     assert fused.equals(objects)
+
+
+@pytest.mark.filterwarnings("ignore:overflow encountered in matmul:RuntimeWarning")  # the object loop's own test
+@pytest.mark.parametrize("name", NAMES)
+def test_overflowing_torque_stops_both_loops_the_same_way(monkeypatch, loops_run, name):
+    spec = TrialSpec(controller=name, duration=0.2, testbed="lwr4")
+    fused = run_trial(spec, plant=FaultyPlant(spec, 10, field="huge wrench"), on_divergence="return")
+    objects = _object_loop_trial(monkeypatch, spec, plant=FaultyPlant(spec, 10, field="huge wrench"), on_divergence="return")
+    assert loops_run == ["fused", "object"]
+    for log in (fused, objects):
+        assert log.meta["status"] == "diverged" and len(log) == 10 and log.meta["stop_step"] == 10
+        assert log.meta["reason"].startswith("non-finite torque")
+    assert fused.equals(objects)
+
+
+def test_controller_options_may_not_set_the_backend():
+    with pytest.raises(InvalidInputError, match="backend"):
+        TrialSpec(controller="tac", controller_options={"backend": "numpy"})
+
+
+def test_meta_records_the_backend_that_ran():
+    spec = TrialSpec(controller="tac", duration=0.05, testbed="lwr4")
+    assert run_trial(spec).meta["backend"] == "compiled"
+    assert run_trial(spec, backend="numpy").meta["backend"] == "numpy"
+    assert run_trial(spec, controller=make_controller("tac", backend="numpy")).meta["backend"] == "numpy"

@@ -12,13 +12,13 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from . import kernel
 
 from ..dq import _SERIES_BELOW
 from .linalg import mv
 
 
-@njit(cache=True)
+@kernel
 def theta_functions(s):
     """``Θ(s) = sin s / s``, ``f(s) = (s cos s − sin s)/s³``, ``f'(s)/s`` (as
     :func:`dqadmittance.dq._theta_functions`, series below the same threshold)."""
@@ -35,7 +35,7 @@ def theta_functions(s):
     return theta, f, fp_over_s
 
 
-@njit(cache=True)
+@kernel
 def _qmul(a, b, out, o):
     """out[o:o+4] = a ⊗ b (Hamilton product; a, b of length 4)."""
     a0, a1, a2, a3 = a[0], a[1], a[2], a[3]
@@ -46,7 +46,7 @@ def _qmul(a, b, out, o):
     out[o + 3] = a0 * b3 + a1 * b2 - a2 * b1 + a3 * b0
 
 
-@njit(cache=True)
+@kernel
 def _dq_mul(a, b):
     """vec8 of the dual-quaternion product a b (both vec8): ``P = Pa Pb``, ``D = Pa Db + Da Pb``."""
     out = np.empty(8)
@@ -59,7 +59,7 @@ def _dq_mul(a, b):
     return out
 
 
-@njit(cache=True)
+@kernel
 def _pure_mul(u1, u2, u3, q0, q1, q2, q3, out, o, scale):
     """out[o:o+4] += scale · (0, u) ⊗ q."""
     out[o] += scale * -(u1 * q1 + u2 * q2 + u3 * q3)
@@ -68,7 +68,7 @@ def _pure_mul(u1, u2, u3, q0, q1, q2, q3, out, o, scale):
     out[o + 3] += scale * (q0 * u3 + u1 * q2 - u2 * q1)
 
 
-@njit(cache=True)
+@kernel
 def exp_and_derivatives(y, y_dot, y_ddot):
     """(3, 8): vec8 of x = exp(y), ẋ = Q8 ẏ, ẍ = Q̇8 ẏ + Q8 ÿ (rows), as
     :func:`dqadmittance.admittance._exp_and_derivatives` (its columns)."""
@@ -116,7 +116,7 @@ def exp_and_derivatives(y, y_dot, y_ddot):
     return out
 
 
-@njit(cache=True)
+@kernel
 def rotate_wrench(q, w):
     """``[r f r*; r m r*]`` for the unit quaternion q = vec4 r and w = [f; m] (shape (6,))."""
     qw, qx, qy, qz = q[0], q[1], q[2], q[3]
@@ -130,7 +130,7 @@ def rotate_wrench(q, w):
     return out
 
 
-@njit(cache=True)
+@kernel
 def gamma_log(y, wrench_c):
     """``Γ_log = G_logᵀ(exp y) ς`` (eq. 17), as :func:`dqadmittance.admittance._gamma_log`."""
     a, b, c = y[0], y[1], y[2]
@@ -156,7 +156,7 @@ def gamma_log(y, wrench_c):
 _CONJ8 = np.array([1.0, -1.0, -1.0, -1.0, 1.0, -1.0, -1.0, -1.0])
 
 
-@njit(cache=True)
+@kernel
 def admittance_step(state, sign, x_d, x_d_dot, x_d_ddot, x_c_prev, r_eff, wrench, a_low, m_inv, ad, bd):
     """One outer-loop period.
 

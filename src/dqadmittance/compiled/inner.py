@@ -14,12 +14,12 @@ M, C (n, n); gains kp, kd, ki (n,).
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from . import kernel
 
 from .linalg import mtv, mv, pinv
 
 
-@njit(cache=True)
+@kernel
 def _task_acceleration(x_vec, J, dq, x_c, x_c_dot, x_c_ddot, integral, limit, Ts, kp, kd, ki, J_pinv, transpose):
     """(a_x, x̃, ẋ̃); ``integral`` is updated in place (saturated at ±limit)."""
     x_err = x_vec - x_c
@@ -35,7 +35,7 @@ def _task_acceleration(x_vec, J, dq, x_c, x_c_dot, x_c_ddot, integral, limit, Ts
     return a_x, x_err, x_err_dot
 
 
-@njit(cache=True)
+@kernel
 def _finite(arr):
     """Every entry finite (x·0 is NaN for ±inf and NaN)."""
     total = 0.0
@@ -44,7 +44,7 @@ def _finite(arr):
     return total == 0.0
 
 
-@njit(cache=True)
+@kernel
 def _all_finite(dq, x_c, x_c_dot, x_c_ddot, wrench_c):
     """The inputs a law reads (and the compliant wrench) are finite: checked before any state
     is touched, so a rejected step leaves the integral and â unchanged. (One call per array:
@@ -52,20 +52,20 @@ def _all_finite(dq, x_c, x_c_dot, x_c_ddot, wrench_c):
     return _finite(dq) and _finite(x_c) and _finite(x_c_dot) and _finite(x_c_ddot) and _finite(wrench_c)
 
 
-@njit(cache=True)
+@kernel
 def _null_space(tau, J, J_pinv, dq, k):
     if k != 0.0:
         tau -= k * (dq - mv(J_pinv, mv(J, dq)))
     return tau
 
 
-@njit(cache=True)
+@kernel
 def _cond_spd(M):
     s = np.linalg.eigvalsh(M)
     return s[-1] / s[0]
 
 
-@njit(cache=True)
+@kernel
 def tidfl_step(dq, x_vec, J, J_dot, M, C, g, x_c, x_c_dot, x_c_ddot, wrench_c, integral, limit, Ts, kp, kd, ki, rcond, k_null):
     """TIDFL: ``u = M J⁺ (a_x − J̇ q̇) + C q̇ + g``. Returns (inputs finite, τ, cond M); with a
     non-finite input nothing is computed or updated (τ is NaN)."""
@@ -78,7 +78,7 @@ def tidfl_step(dq, x_vec, J, J_dot, M, C, g, x_c, x_c_dot, x_c_ddot, wrench_c, i
     return True, _null_space(tau, J, J_pinv, dq, k_null), _cond_spd(M)
 
 
-@njit(cache=True)
+@kernel
 def tpid_step(dq, x_vec, J, M, g, x_c, x_c_dot, x_c_ddot, wrench_c, integral, limit, Ts, kp, kd, ki, rcond, k_null):
     """TPID: ``u = J⁺ a_x + g``. Returns (inputs finite, τ, cond M) (see :func:`tidfl_step`)."""
     if not _all_finite(dq, x_c, x_c_dot, x_c_ddot, wrench_c):
@@ -89,7 +89,7 @@ def tpid_step(dq, x_vec, J, M, g, x_c, x_c_dot, x_c_ddot, wrench_c, integral, li
     return True, _null_space(tau, J, J_pinv, dq, k_null), _cond_spd(M)
 
 
-@njit(cache=True)
+@kernel
 def tac_step(
     dq, x_vec, J, J_dot, M, C, g, x_c, x_c_dot, x_c_ddot, wrench_c, integral, limit, Ts, kp, kd, ki, rcond, k_null,
     a_hat, alpha, L, Lambda, fig3,

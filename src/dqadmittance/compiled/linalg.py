@@ -5,10 +5,10 @@ fill of an upper-triangular mass matrix."""
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from . import kernel
 
 
-@njit(cache=True)
+@kernel
 def mv(A, x):
     """A @ x by loops: for these 6–12-sized operands cheaper than a BLAS call."""
     m, n = A.shape
@@ -21,7 +21,7 @@ def mv(A, x):
     return out
 
 
-@njit(cache=True)
+@kernel
 def mtv(A, x):
     """Aᵀ @ x by loops."""
     m, n = A.shape
@@ -33,7 +33,7 @@ def mtv(A, x):
     return out
 
 
-@njit(cache=True)
+@kernel
 def pinv(J, rcond):
     """Moore–Penrose pseudoinverse (n, m) of J (m, n) by one SVD."""
     u, s, vt = np.linalg.svd(J, full_matrices=False)
@@ -50,7 +50,7 @@ def pinv(J, rcond):
     return out
 
 
-@njit(cache=True)
+@kernel
 def symmetrize_upper(M):
     """Copy the upper triangle of the square M onto its lower one, in place (Pinocchio's
     ``crba`` fills the upper triangle only)."""

@@ -15,8 +15,10 @@ for TAC ``cond_MD, a_hat (n), beta_min, beta_max, projected (n, 0/1), bounds_val
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
-from numba import njit
+from . import kernel
 
 from .admittance import admittance_step
 from .inner import tac_step, tidfl_step, tpid_step
@@ -43,7 +45,7 @@ def row_layout(n: int, kind: int) -> dict[str, tuple[int, int, bool]]:
     return out
 
 
-@njit(cache=True)
+@kernel
 def _finite6(w):
     """Every entry finite (x·0 is NaN for ±inf and NaN)."""
     total = 0.0
@@ -52,7 +54,7 @@ def _finite6(w):
     return total == 0.0
 
 
-@njit(cache=True)
+@kernel
 def closed_loop_step(
     q, dq, q_true, wrench, x_vec, J, J_dot, M, C, g,
     a_state, a_sign, x_c_prev, x_d, x_d_dot, x_d_ddot, a_low, m_inv, ad, bd,
@@ -67,12 +69,18 @@ def closed_loop_step(
         (status, τ applied (n,), any joint saturated). ``status`` is :data:`OK`, or
         :data:`BAD_WRENCH` (nothing updated), :data:`BAD_INPUT` (q, x or the inner loop's
         inputs not finite: the inner loop's state untouched) or :data:`BAD_TORQUE` (a
-        non-finite torque: not applied).
+        non-finite torque, or one whose squared norm overflows, as
+        :meth:`InnerController.step <dqadmittance.controllers.InnerController.step>` refuses:
+        not logged, not applied).
     """
     n = dq.shape[0]
+    # in the order the object-by-object loop meets them: q, the wrench (admittance), x, then
+    # the inner loop's inputs
+    if not _finite6(q):
+        return BAD_INPUT, np.zeros(n), False
     if not _finite6(wrench):
         return BAD_WRENCH, np.zeros(n), False
-    if not (_finite6(q) and _finite6(x_vec)):  # (the inner loop checks dq and the reference)
+    if not _finite6(x_vec):
         return BAD_INPUT, np.zeros(n), False
     xc, wrench_c, _ = admittance_step(
         a_state, a_sign, x_d, x_d_dot, x_d_ddot, x_c_prev, x_vec[:4], wrench, a_low, m_inv, ad, bd
@@ -119,11 +127,11 @@ def closed_loop_step(
         row[o] = cond_m
     if not ok:
         return BAD_INPUT, tau, False
+    if not math.isfinite(np.dot(tau, tau)):  # as InnerController.step: non-finite or overflowing
+        return BAD_TORQUE, tau, False
     out, clipped, finite = saturate(tau, tau_max, sat_per_joint)
     for i in range(n):
         row[3 * n + i] = tau[i]
         row[4 * n + i] = out[i]
-    if not finite:
-        return BAD_TORQUE, tau, False
     return OK, out, clipped
 

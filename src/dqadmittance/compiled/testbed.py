@@ -9,10 +9,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from . import kernel
 
 
-@njit(cache=True)
+@kernel
 def ft_wrench(xmat, sensordata, fa, ta, tool_weight, c):
     """Wrench of the environment on the effector, sensor frame, the tool's weight removed:
     ``ς = −[f_s; τ_s] − [Rᵀ m_tool g; c × Rᵀ m_tool g]`` with the tool's CoM at ``(0, 0, c)``.
@@ -36,7 +36,7 @@ def ft_wrench(xmat, sensordata, fa, ta, tool_weight, c):
     return w
 
 
-@njit(cache=True)
+@kernel
 def saturate(tau, tau_max, per_joint):
     """(τ clipped to ±τ_max (new array), any clipped, τ finite); ``per_joint`` counts the
     clipped joints in place. A non-finite τ is returned unclipped and counts nothing."""
@@ -67,7 +67,7 @@ def saturate(tau, tau_max, per_joint):
     return out, any_clipped, True
 
 
-@njit(cache=True)
+@kernel
 def monitor(q, dq, inv_qd_max, q_min, q_max, margin):
     """(state finite, max |q̇ᵢ|/q̇_max,i, its joint, any joint within ``margin`` of a limit)."""
     finite = True
@@ -84,7 +84,7 @@ def monitor(q, dq, inv_qd_max, q_min, q_max, margin):
     return finite, ratio, worst, at_limit
 
 
-@njit(cache=True)
+@kernel
 def read_sensors(qpos, n, enc_noise, enc_res, xmat, sensordata, fa, ta, tool_weight, c, bias, ft_std, normals, alpha, w_filt, filt_started):
     """One reading of the encoders and the F/T sensor (see
     :meth:`~dqadmittance.sim.mujoco_plant.MujocoPlant.measure`).
@@ -122,7 +122,7 @@ def read_sensors(qpos, n, enc_noise, enc_res, xmat, sensordata, fa, ta, tool_wei
     return q, w, w_true
 
 
-@njit(cache=True)
+@kernel
 def backward_difference(q, q_prev, dq_prev, ddq_prev, inv_ts, alpha):
     """(q̇, q̈) by backward differences, optionally through the first-order low-pass of
     :class:`~dqadmittance.sim.estimator.BackwardDifference` (``alpha = exp(−2π f_c Ts)``, 0: none)."""
@@ -140,7 +140,7 @@ def backward_difference(q, q_prev, dq_prev, ddq_prev, inv_ts, alpha):
     return dq, ddq
 
 
-@njit(cache=True)
+@kernel
 def clip_finite(tau, tau_max):
     """(τ clipped to ±τ_max (new array), τ finite) — the plant's own motor limit."""
     n = tau.shape[0]

@@ -74,6 +74,14 @@ def pinv(J: np.ndarray) -> np.ndarray:
     return (vt[:k].T / s[:k]) @ u[:, :k].T
 
 
+def _state_vector(value, n: int, name: str) -> np.ndarray:
+    """A writable, contiguous float64 copy of a controller state vector of shape (n,)."""
+    arr = np.array(value, dtype=float)
+    if arr.shape != (n,) or not np.all(np.isfinite(arr)):
+        raise InvalidInputError(f"{name} must be {n} finite numbers, got {value!r}")
+    return arr
+
+
 def _check_finite(value: np.ndarray, what: str, step: int | None) -> None:
     if not np.isfinite(value).all():
         raise NonFiniteError(what, value, step)
@@ -135,6 +143,16 @@ class InnerController(ABC):
     def reset(self) -> None:
         """Clear the integral (and any adaptive state)."""
         self.integral = np.zeros(8)
+
+    @property
+    def integral(self) -> np.ndarray:
+        """The saturated ``∫ vec8 x̃ dt``, shape (8,). The compiled step updates this array in
+        place (copy it to keep a value); assigning validates and stores a float64 copy."""
+        return self._integral
+
+    @integral.setter
+    def integral(self, value) -> None:
+        self._integral = _state_vector(value, 8, "integral")
 
     def task_gains(self, J: np.ndarray, J_pinv: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(K_P, K_D, K_I), each 8×8, from the joint-space gains (eq. 27 or 28).

@@ -35,7 +35,7 @@ from scipy.linalg.lapack import dsyevd as _dsyevd
 
 from ..errors import InvalidInputError
 from ..compiled import inner as _kernel
-from .base import PINV_RCOND, InnerController, diagonal_gain
+from .base import PINV_RCOND, InnerController, _state_vector, diagonal_gain
 
 PAPER_ALPHA = 0.5
 PAPER_L = 0.1
@@ -75,8 +75,6 @@ class TAC(InnerController):
         **kwargs,
     ):
         super().__init__(**kwargs)
-        if projection not in self.PROJECTIONS:
-            raise InvalidInputError(f"projection must be one of {self.PROJECTIONS}, got {projection!r}")
         self.projection = projection
         if not (np.isfinite(alpha) and alpha > 0):
             raise InvalidInputError(f"alpha must be a positive finite value in 1/s, got {alpha}")
@@ -89,7 +87,28 @@ class TAC(InnerController):
         self.a_hat0 = a0.copy()
         self.a_hat = a0.copy()
         self._i = np.arange(self.n, dtype=float)
-        self._fig3 = projection == "fig3"
+
+    @property
+    def projection(self) -> str:
+        """``"fig3"`` or ``"eq26"`` (module docstring); may be changed between steps."""
+        return self._projection
+
+    @projection.setter
+    def projection(self, value: str) -> None:
+        if value not in self.PROJECTIONS:
+            raise InvalidInputError(f"projection must be one of {self.PROJECTIONS}, got {value!r}")
+        self._projection = value
+        self._fig3 = value == "fig3"
+
+    @property
+    def a_hat(self) -> np.ndarray:
+        """The estimate â, shape (n,). The compiled step updates this array in place (copy it
+        to keep a value); assigning validates and stores a float64 copy."""
+        return self._a_hat
+
+    @a_hat.setter
+    def a_hat(self, value) -> None:
+        self._a_hat = _state_vector(value, self.n, "a_hat")
 
     def reset(self) -> None:
         super().reset()

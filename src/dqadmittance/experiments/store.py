@@ -46,6 +46,7 @@ _TMP_MARK = ".tmp-"
 
 VERSIONED_PACKAGES = (
     "dqadmittance",
+    "numba",
     "numpy",
     "scipy",
     "pandas",

@@ -29,6 +29,9 @@ class MjcfExtras:
         sensor: extra ``<sensor>`` children.
         equality: extra ``<equality>`` children.
         default: extra ``<default>`` children.
+        contact: keep MuJoCo's collision detection on (default False: the arm, tool and payload
+            have ``contype = conaffinity = 0``, so nothing would collide; off saves the broad
+            phase every step). Set True when the fragments add geoms that must collide.
     """
 
     effector: str = ""
@@ -36,6 +39,7 @@ class MjcfExtras:
     sensor: str = ""
     equality: str = ""
     default: str = ""
+    contact: bool = False
 
 
 def _fmt(values) -> str:
@@ -70,7 +74,8 @@ def build_mjcf(
         extras: XML fragments for the testbed.
 
     No geom of the arm, tool or payload collides (``contype = conaffinity = 0``), so collision
-    detection is switched off altogether (``<flag contact="disable"/>``: no broad phase per step).
+    detection is switched off (``<flag contact="disable"/>``: no broad phase per step) unless
+    ``extras.contact`` is True.
     """
     n = params.n
     arm = _positive_vector(armature, n, "armature", allow_zero=True)
@@ -111,9 +116,10 @@ def build_mjcf(
         f'ctrlrange="{-params.tau_max[i]:.17g} {params.tau_max[i]:.17g}"/>'
         for i in range(n)
     )
+    contact_flag = "" if ex.contact else '<flag contact="disable"/>'
     return f"""<mujoco model="{params.name}">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="{timestep:.17g}" integrator="{integrator}" gravity="0 0 -9.81"><flag contact="disable"/></option>
+  <option timestep="{timestep:.17g}" integrator="{integrator}" gravity="0 0 -9.81">{contact_flag}</option>
   <visual><global offwidth="960" offheight="720"/></visual>
   <default>
     <default class="link"><geom size="0.06" contype="0" conaffinity="0" rgba="1 0.45 0.1 1" mass="0"/></default>

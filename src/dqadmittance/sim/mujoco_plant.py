@@ -154,7 +154,6 @@ class MujocoPlant(Plant):
         self._site = m.site(SENSOR_SITE).id
         fa = m.sensor_adr[m.sensor("ft_force").id]
         ta = m.sensor_adr[m.sensor("ft_torque").id]
-        self._fsl, self._tsl = slice(fa, fa + 3), slice(ta, ta + 3)
         self._fa, self._ta = int(fa), int(ta)
         self._g = m.opt.gravity.copy()
         self._tool_weight = cfg.tool_mass * self._g

@@ -11,7 +11,8 @@ spec. Each step k (t = k Ts):
    ``plant.apply(τ)``, then the safety monitor checks the new true state; 7. log row k
    (``q_true`` of row k is the true state at t_k, before the step).
 
-For the built-in controllers steps 4–7 run as one compiled call per step
+For the built-in controllers steps 4–6 up to the saturation, and the log row, run as one
+compiled call per step
 (:func:`dqadmittance.compiled.loop.closed_loop_step`, bit-identical to the object-by-object
 loop); ``run_trial(..., backend="numpy")`` runs the NumPy reference path instead.
 
@@ -141,6 +142,8 @@ class TrialSpec:
             raise UnknownNameError("controller", str(self.controller), CONTROLLER_NAMES)
         if not isinstance(self.controller_options, dict):
             raise InvalidInputError(f"controller_options must be a dict, got {type(self.controller_options).__name__}")
+        if "backend" in self.controller_options:
+            raise InvalidInputError("controller_options may not set 'backend': pass run_trial(..., backend=...)")
         opts = _jsonable(dict(self.controller_options))
         try:
             json.dumps(opts)
@@ -398,9 +401,10 @@ class _ObjectLoop:
 
 
 class _FusedLoop(_ObjectLoop):
-    """The same loop with steps 4–6 and the log row in one compiled call
-    (:func:`dqadmittance.compiled.loop.closed_loop_step`); for the built-in controllers with the
-    compiled backend. Tested equal to :class:`_ObjectLoop`."""
+    """The same loop with steps 4–6 up to the saturation and the log row in one compiled call
+    (:func:`dqadmittance.compiled.loop.closed_loop_step`; ``plant.apply`` and the safety monitor
+    stay in Python); for the built-in controllers with the compiled backend. Tested
+    bit-identical to :class:`_ObjectLoop`."""
 
     @staticmethod
     def handles(controller, admittance) -> bool:
@@ -452,11 +456,13 @@ class _FusedLoop(_ObjectLoop):
                 if code == BAD_WRENCH:
                     raise NonFiniteError("wrench", meas.wrench, k)
                 if code == BAD_INPUT:
-                    for what, value in (("q", q), ("dq", dq), ("x", x_vec)):
+                    for what, value in (("q", q), ("x", x_vec), ("dq", dq), ("x_c", a._x_c_vec)):
                         if not np.isfinite(value).all():
                             raise NonFiniteError(what, value, k)
-                    raise NonFiniteError("compliant reference", a._x_c_vec, k)
-                if code == BAD_TORQUE:
+                    raise NonFiniteError("x_c_dot or x_c_ddot", a._x_c_vec, k)
+                if code == BAD_TORQUE:  # worded as InnerController.step
+                    if np.isfinite(tau).all():
+                        raise NonFiniteError("torque (overflow)", tau, k)
                     raise NonFiniteError("torque", tau, k)
             safety.last_saturated = clipped
             if clipped:
@@ -498,8 +504,8 @@ def run_trial(
             ``make_controller(spec.controller, ...)`` (tests, custom loops).
         on_divergence: ``"raise"`` (default: :class:`DivergenceError` with ``.log``) or
             ``"return"`` (return the partial log, ``meta["status"] == "diverged"``).
-        backend: ``"compiled"`` (default: steps 4–6 and the log row of each step in one
-            compiled call, for the built-in controllers) or ``"numpy"`` (the readable reference
+        backend: ``"compiled"`` (default: steps 4–6 up to the saturation and the log row of
+            each step in one compiled call, for the built-in controllers) or ``"numpy"`` (the readable reference
             path of the admittance and the controller, object by object). The two give the same
             log to round-off (tested).
     """
@@ -578,7 +584,7 @@ def run_trial(
         "seed": spec.seed,
         "preset": cfg.name,
         "plant": plant_name,
-        "backend": backend,
+        "backend": getattr(controller, "backend", backend),
         "status": status,
         "reason": reason,
         "stop_step": stop_step,
