@@ -127,7 +127,10 @@ def closed_loop_step(
         row[o] = cond_m
     if not ok:
         return BAD_INPUT, tau, False
-    if not math.isfinite(np.dot(tau, tau)):  # as InnerController.step: non-finite or overflowing
+    squares = 0.0
+    for i in range(n):
+        squares += tau[i] * tau[i]
+    if not math.isfinite(squares):  # as InnerController.step: non-finite or overflowing
         return BAD_TORQUE, tau, False
     out, clipped, finite = saturate(tau, tau_max, sat_per_joint)
     for i in range(n):
