@@ -292,28 +292,21 @@ def test_non_finite_wrench_stops_both_loops_at_the_same_step(monkeypatch, loops_
     assert info.value.step == 20 and len(info.value.log) == 20
 
 
-@pytest.mark.parametrize("name", NAMES)
-def test_non_finite_joint_reading_stops_both_loops_the_same_way(monkeypatch, loops_run, name):
-    spec = TrialSpec(controller=name, duration=0.2, testbed="lwr4")
-    fused = run_trial(spec, plant=FaultyPlant(spec, 20, field="q"), on_divergence="return")
-    objects = _object_loop_trial(monkeypatch, spec, plant=FaultyPlant(spec, 20, field="q"), on_divergence="return")
-    assert loops_run == ["fused", "object"]
-    for log in (fused, objects):
-        assert log.meta["status"] == "diverged" and len(log) == 20 and log.meta["stop_step"] == 20
-        assert log.meta["reason"].startswith("non-finite q at step 20")
-    assert fused.equals(objects)
-
-
 @pytest.mark.filterwarnings("ignore:overflow encountered in matmul:RuntimeWarning")  # the object loop's own test
+@pytest.mark.parametrize(
+    "field, at, reason",
+    [("q", 20, "non-finite q at step 20"), ("huge wrench", 10, "non-finite torque")],
+    ids=["nan joint reading", "overflowing torque"],
+)
 @pytest.mark.parametrize("name", NAMES)
-def test_overflowing_torque_stops_both_loops_the_same_way(monkeypatch, loops_run, name):
+def test_faulty_reading_stops_both_loops_the_same_way(monkeypatch, loops_run, name, field, at, reason):
     spec = TrialSpec(controller=name, duration=0.2, testbed="lwr4")
-    fused = run_trial(spec, plant=FaultyPlant(spec, 10, field="huge wrench"), on_divergence="return")
-    objects = _object_loop_trial(monkeypatch, spec, plant=FaultyPlant(spec, 10, field="huge wrench"), on_divergence="return")
+    fused = run_trial(spec, plant=FaultyPlant(spec, at, field=field), on_divergence="return")
+    objects = _object_loop_trial(monkeypatch, spec, plant=FaultyPlant(spec, at, field=field), on_divergence="return")
     assert loops_run == ["fused", "object"]
     for log in (fused, objects):
-        assert log.meta["status"] == "diverged" and len(log) == 10 and log.meta["stop_step"] == 10
-        assert log.meta["reason"].startswith("non-finite torque")
+        assert log.meta["status"] == "diverged" and len(log) == at and log.meta["stop_step"] == at
+        assert log.meta["reason"].startswith(reason)
     assert fused.equals(objects)
 
 

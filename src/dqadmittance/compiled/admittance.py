@@ -14,25 +14,12 @@ import math
 import numpy as np
 from . import kernel
 
-from ..dq import _SERIES_BELOW
+from .. import dq as dqh
 from .linalg import mv
 
 
-@kernel
-def theta_functions(s):
-    """``Θ(s) = sin s / s``, ``f(s) = (s cos s − sin s)/s³``, ``f'(s)/s`` (as
-    :func:`dqadmittance.dq._theta_functions`, series below the same threshold)."""
-    if s < _SERIES_BELOW:
-        s2 = s * s
-        theta = 1.0 - s2 / 6.0 + s2 * s2 / 120.0 - s2**3 / 5040.0
-        f = -1.0 / 3.0 + s2 / 30.0 - s2 * s2 / 840.0 + s2**3 / 45360.0
-        fp_over_s = 1.0 / 15.0 - s2 / 210.0 + s2 * s2 / 7560.0 - s2**3 / 498960.0
-        return theta, f, fp_over_s
-    sn, cs = math.sin(s), math.cos(s)
-    theta = sn / s
-    f = (s * cs - sn) / s**3
-    fp_over_s = (3.0 * sn - 3.0 * s * cs - s * s * sn) / s**5
-    return theta, f, fp_over_s
+#: ``Θ(s)``, ``f(s)``, ``f'(s)/s``: :func:`dqadmittance.dq._theta_functions`, compiled as is
+theta_functions = kernel(dqh._theta_functions)
 
 
 @kernel

@@ -21,7 +21,7 @@ import numpy as np
 from . import kernel
 
 from .admittance import admittance_step
-from .inner import tac_step, tidfl_step, tpid_step
+from .inner import _finite, tac_step, tidfl_step, tpid_step
 from .testbed import saturate
 
 KIND_TIDFL, KIND_TPID, KIND_TAC = 0, 1, 2
@@ -46,15 +46,6 @@ def row_layout(n: int, kind: int) -> dict[str, tuple[int, int, bool]]:
 
 
 @kernel
-def _finite6(w):
-    """Every entry finite (x·0 is NaN for ±inf and NaN)."""
-    total = 0.0
-    for i in range(w.shape[0]):
-        total += w[i] * 0.0
-    return total == 0.0
-
-
-@kernel
 def closed_loop_step(
     q, dq, q_true, wrench, x_vec, J, J_dot, M, C, g,
     a_state, a_sign, x_c_prev, x_d, x_d_dot, x_d_ddot, a_low, m_inv, ad, bd,
@@ -76,11 +67,11 @@ def closed_loop_step(
     n = dq.shape[0]
     # in the order the object-by-object loop meets them: q, the wrench (admittance), x, then
     # the inner loop's inputs
-    if not _finite6(q):
+    if not _finite(q):
         return BAD_INPUT, np.zeros(n), False
-    if not _finite6(wrench):
+    if not _finite(wrench):
         return BAD_WRENCH, np.zeros(n), False
-    if not _finite6(x_vec):
+    if not _finite(x_vec):
         return BAD_INPUT, np.zeros(n), False
     xc, wrench_c, _ = admittance_step(
         a_state, a_sign, x_d, x_d_dot, x_d_ddot, x_c_prev, x_vec[:4], wrench, a_low, m_inv, ad, bd

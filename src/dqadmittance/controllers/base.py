@@ -137,8 +137,8 @@ class InnerController(ABC):
             raise InvalidInputError(f"null_space_damping must be >= 0, got {null_space_damping}")
         self.null_space_damping = float(null_space_damping)
         self.integral = np.zeros(8)
-        self._kq_stack = np.vstack([np.diag(self.K_Pq), np.diag(self.K_Dq), np.diag(self.K_Iq)]).T  # (n, 3)
-        self._kp, self._kd, self._ki = (np.ascontiguousarray(np.diag(K)) for K in (self.K_Pq, self.K_Dq, self.K_Iq))
+        self._kp, self._kd, self._ki = (np.diag(K).copy() for K in (self.K_Pq, self.K_Dq, self.K_Iq))
+        self._kq_stack = np.vstack([self._kp, self._kd, self._ki]).T  # (n, 3)
 
     def reset(self) -> None:
         """Clear the integral (and any adaptive state)."""

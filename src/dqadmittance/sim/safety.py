@@ -78,10 +78,15 @@ class Safety:
         out, clipped, finite = _kernel.saturate(tau, self.tau_max, self.saturated_per_joint)
         if not finite:
             raise DivergenceError(f"non-finite torque command {tau}", step)
+        self.record_saturation(clipped)
+        return out
+
+    def record_saturation(self, clipped: bool) -> None:
+        """Count a step whose command was (or was not) clipped; the per-joint counts are kept
+        by the clipping itself (:func:`dqadmittance.compiled.testbed.saturate`)."""
         self.last_saturated = clipped
         if clipped:
             self.saturated_steps += 1
-        return out
 
     def check(self, q, dq, step: int = -1) -> None:
         """Monitor the (true) state; raise :class:`DivergenceError` if it is non-finite or too fast."""

@@ -336,13 +336,30 @@ def make_plant(spec: TrialSpec, plant: str | Plant = "mujoco") -> Plant:
 _PROGRESS_CHUNK = 200
 
 
-class _ObjectLoop:
-    """The loop of the module docstring, object by object (any controller, any backend)."""
+class _Loop:
+    """What both trial loops share: their objects, the row count and the end of a step."""
 
     def __init__(self, T: int, n: int, controller, admittance, safety):
         self.T, self.n = T, n
         self.controller, self.admittance, self.safety = controller, admittance, safety
         self.rows = 0
+
+    def _end_step(self, k: int, tau: np.ndarray, plant, bar) -> np.ndarray:
+        """Row k is logged: apply τ, check the new true state; returns its q (row k + 1's q_true)."""
+        self.rows = k + 1
+        plant.apply(tau)
+        q_true, dq_true = plant.true_state()
+        self.safety.check(q_true, dq_true, k + 1)
+        if bar is not None and self.rows % _PROGRESS_CHUNK == 0:
+            bar.update(_PROGRESS_CHUNK)
+        return q_true
+
+
+class _ObjectLoop(_Loop):
+    """The loop of the module docstring, object by object (any controller, any backend)."""
+
+    def __init__(self, T: int, n: int, controller, admittance, safety):
+        super().__init__(T, n, controller, admittance, safety)
         self.log = {name: np.empty((T, size)) for name, size in
                     (("q", n), ("dq", n), ("q_true", n), ("tau_cmd", n), ("tau_applied", n), ("x", 8), ("x_c", 8),
                      ("wrench_eff", 6), ("wrench_c", 6))}
@@ -387,12 +404,7 @@ class _ObjectLoop:
             log_xc[k] = ref.x_c_vec
             log_w[k] = meas.wrench
             log_wc[k] = ref.wrench_c
-            self.rows = k + 1
-            plant.apply(tau)
-            q_true, dq_true = plant.true_state()
-            safety.check(q_true, dq_true, k + 1)
-            if bar is not None and self.rows % _PROGRESS_CHUNK == 0:
-                bar.update(_PROGRESS_CHUNK)
+            q_true = self._end_step(k, tau, plant, bar)
 
     def arrays(self) -> dict[str, np.ndarray]:
         out = {key: value[: self.rows] for key, value in self.log.items()}
@@ -400,7 +412,7 @@ class _ObjectLoop:
         return out
 
 
-class _FusedLoop(_ObjectLoop):
+class _FusedLoop(_Loop):
     """The same loop with steps 4–6 up to the saturation and the log row in one compiled call
     (:func:`dqadmittance.compiled.loop.closed_loop_step`; ``plant.apply`` and the safety monitor
     stay in Python); for the built-in controllers with the compiled backend. Tested
@@ -419,9 +431,7 @@ class _FusedLoop(_ObjectLoop):
     def __init__(self, T: int, n: int, controller, admittance, safety):
         from ..compiled import loop as fused
 
-        self.T, self.n = T, n
-        self.controller, self.admittance, self.safety = controller, admittance, safety
-        self.rows = 0
+        super().__init__(T, n, controller, admittance, safety)
         self.kind = fused.KINDS[controller.name]
         self.layout = fused.row_layout(n, self.kind)
         width = max(stop for _, stop, _ in self.layout.values())
@@ -464,15 +474,8 @@ class _FusedLoop(_ObjectLoop):
                     if np.isfinite(tau).all():
                         raise NonFiniteError("torque (overflow)", tau, k)
                     raise NonFiniteError("torque", tau, k)
-            safety.last_saturated = clipped
-            if clipped:
-                safety.saturated_steps += 1
-            self.rows = k + 1
-            plant.apply(tau)
-            q_true, dq_true = plant.true_state()
-            safety.check(q_true, dq_true, k + 1)
-            if bar is not None and self.rows % _PROGRESS_CHUNK == 0:
-                bar.update(_PROGRESS_CHUNK)
+            safety.record_saturation(clipped)
+            q_true = self._end_step(k, tau, plant, bar)
 
     def arrays(self) -> dict[str, np.ndarray]:
         rows = self.buffer[: self.rows]
