@@ -1,0 +1,7 @@
+#pragma once
+// One registration function per family of bindings (expose_*.cpp), called from module.cpp.
+#include <nanobind/nanobind.h>
+
+namespace dqa::py {
+void expose_version(nanobind::module_& m);
+}  // namespace dqa::py
