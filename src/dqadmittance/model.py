@@ -2,8 +2,10 @@
 
 Dynamics (M, C, g) come from Pinocchio. The DQ kinematics (x, J, J̇) have two backends that
 agree to round-off (≤ 1e-12, tested): ``"pinocchio"`` (default: Pinocchio's frame Jacobian and
-its time variation mapped to the DQ pose Jacobian, :mod:`dqadmittance.robots.dq_pinocchio`)
-and ``"dqrobotics"`` (dqrobotics' DH serial manipulator: ``pose_jacobian`` /
+its time variation mapped to the DQ pose Jacobian, :mod:`dqadmittance.robots.dq_pinocchio`;
+with this backend all six terms come from one call into the compiled core,
+:mod:`dqadmittance.robots.core_model`: the same Pinocchio algorithms, in C++) and
+``"dqrobotics"`` (dqrobotics' DH serial manipulator: ``pose_jacobian`` /
 ``pose_jacobian_derivative``, the reference). A table robot (:mod:`dqadmittance.robots`) has
 both; a robot read from a URDF (:func:`dqadmittance.robots.from_urdf`) has the Pinocchio one.
 """
@@ -106,6 +108,7 @@ class RobotModel:
         self.joint_names = tuple(self.pin_model.names[1:])
         self.dq_pinocchio = PinocchioDQ(self.pin_model, self.effector_frame_id, self.pin_data)
         self.dq_backend = dq_backend
+        self._init_core()
         self._limits = (params.q_min, params.q_max, params.qd_max, params.tau_max)
         self._friction = (params.viscous, params.coulomb)
         self._mjcf_builder = None
@@ -149,6 +152,7 @@ class RobotModel:
         self.dq_pinocchio = PinocchioDQ(pin_model, self.effector_frame_id, self.pin_data)
         self.kinematics = self.dq_pinocchio
         self.dq_backend = "pinocchio"
+        self._init_core()
         lim = []
         for value, name in ((q_min, "q_min"), (q_max, "q_max"), (qd_max, "qd_max"), (tau_max, "tau_max")):
             arr = real_array(value, name, f"{n} numbers")
@@ -169,6 +173,14 @@ class RobotModel:
             raise InvalidInputError(f"mjcf_builder must be callable or None, got {type(mjcf_builder).__name__}")
         self._mjcf_builder = mjcf_builder
         return self
+
+    def _init_core(self) -> None:
+        """The compiled model (shared with :attr:`dq_pinocchio`) and the output arrays that
+        :meth:`_raw_terms` writes into (J, J̇ column-major as dqrobotics', M, C row-major as
+        Pinocchio's Python bindings)."""
+        n = self.n
+        self._core = self.dq_pinocchio.core
+        self._out = (np.zeros(8), np.zeros((8, n), order="F"), np.zeros((8, n), order="F"), np.zeros((n, n)), np.zeros((n, n)), np.zeros(n))
 
     # -- limits ---------------------------------------------------------------------------
     @property
@@ -212,22 +224,29 @@ class RobotModel:
             dq = _check_joint_vector(dq, self.n, "dq")
             if not math.hypot(*q.tolist(), *dq.tolist()) <= TOO_LARGE:
                 raise InvalidInputError(f"q and dq too large to be joint angles/velocities (norm beyond {TOO_LARGE:g}): {q}, {dq}")
+        if self.dq_backend == "pinocchio":  # new arrays from the compiled model
+            x_vec, J, J_dot, M, C, g = self._core.terms(q, dq)
+            return ModelTerms(x=DQ(x_vec), x_vec=x_vec, J=J, J_dot=J_dot, M=M, C=C, g=g)
         x_vec, J, J_dot, M, C, g, x = self._raw_terms(q, dq)
         return ModelTerms(x=x, x_vec=x_vec, J=J, J_dot=J_dot, M=M.copy(), C=C.copy(), g=g.copy())
 
     def _raw_terms(self, q: np.ndarray, dq: np.ndarray):
-        """``(x_vec, J, J̇, M, C, g, x)`` with no input checks and no copies of what the
-        libraries return (M symmetrised in place; depending on the Pinocchio version these may
-        be its own buffers, valid until the next call on this model). For the compiled trial
-        loop, which consumes them at once; :meth:`terms` is the public form."""
-        model, data = self.pin_model, self.pin_data
+        """``(x_vec, J, J̇, M, C, g, x)`` with no input checks (q, q̇ float64 arrays of shape
+        (n,)) and no copies: with the ``"pinocchio"`` backend the arrays are this model's own
+        output buffers, written by the compiled core (``terms_into``) and valid until the next
+        call (NaN throughout if q or q̇ is not finite); with ``"dqrobotics"`` Pinocchio's
+        returns (M symmetrised in place). For the compiled trial loop, which consumes them at
+        once; :meth:`terms` is the public form."""
         if self.dq_backend == "pinocchio":
-            x_vec, J, J_dot = self.dq_pinocchio.terms(q, dq)  # before the dynamics reuse `data`
-            x = DQ(x_vec)
-        else:
-            kin = self.kinematics
-            x = kin.fkm(q)
-            x_vec, J, J_dot = vec8(x), kin.pose_jacobian(q), kin.pose_jacobian_derivative(q, dq)
+            out = self._out
+            if self._core.terms_into(q, dq, *out):  # a non-finite input: NaN, as Pinocchio gives
+                for a in out:
+                    a.fill(np.nan)
+            return (*out, DQ(out[0]))
+        model, data = self.pin_model, self.pin_data
+        kin = self.kinematics
+        x = kin.fkm(q)
+        x_vec, J, J_dot = vec8(x), kin.pose_jacobian(q), kin.pose_jacobian_derivative(q, dq)
         return (
             x_vec,
             J,
