@@ -125,6 +125,29 @@ Status run_kinematics(Bound<N>& b, const In<N>& q, const In<N>& dq) {
   return b.model.kinematics(qm, dm, b.out.x, b.out.J, b.out.J_dot);
 }
 
+using Packed = nb::ndarray<double, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
+
+// The packed layout of the outputs in one float64 vector (packed_layout() in Python):
+// x (8) | J (8n, column-major) | J̇ (8n, column-major) | M (n², row-major) | C (n², row-major) | g (n).
+inline size_t packed_size(int n, bool dynamics) { return 8 + 16 * size_t(n) + (dynamics ? 2 * size_t(n) * n + n : 0); }
+
+template <int N>
+void write_packed(const Terms<N>& t, int n, double* p, bool dynamics) {
+  using RowMap = Eigen::Map<Eigen::Matrix<double, N, N, Eigen::RowMajor>>;
+  Eigen::Map<Vec8> x(p);
+  Eigen::Map<Mat8N<N>> J(p + 8, 8, n), J_dot(p + 8 + 8 * n, 8, n);
+  x = t.x;
+  J = t.J;
+  J_dot = t.J_dot;
+  if (!dynamics) return;
+  double* d = p + 8 + 16 * n;
+  RowMap M(d, n, n), C(d + n * n, n, n);
+  Eigen::Map<VecN<N>> g(d + 2 * n * n, n);
+  M = t.M;
+  C = t.C;
+  g = t.g;
+}
+
 void raise_bad_input() { throw std::invalid_argument("q and dq must be finite (no NaN/Inf)"); }
 
 template <int N>
@@ -185,6 +208,31 @@ void bind_model(nb::module_& m, const char* cls, const char* doc) {
           nb::arg("J_dot").noconvert(), nb::arg("M").noconvert(), nb::arg("C").noconvert(), nb::arg("g").noconvert(),
           "The hot-path form of terms(): writes into caller-provided float64 arrays (any strides) and returns the "
           "status (0 ok; 2 q or dq not finite: the arrays are untouched).")
+      .def(
+          "terms_packed",
+          [](B& b, const In<N>& q, const In<N>& dq, Packed out) {
+            const int n = b.model.n();
+            require(out.shape(0) == packed_size(n, true), "out must have shape (" + std::to_string(packed_size(n, true)) + ",)");
+            const Status s = run_terms(b, q, dq);
+            if (s == Status::Ok) write_packed(b.out, n, out.data(), true);
+            return static_cast<int>(s);
+          },
+          nb::arg("q").noconvert(), nb::arg("dq").noconvert(), nb::arg("out").noconvert(),
+          "The fastest form of terms() from Python: all six terms into one float64 vector of size 8 + 16 n + "
+          "2 n² + n, laid out x | J (column-major) | J̇ (column-major) | M (row-major) | C (row-major) | g "
+          "(dqadmittance.robots.core_model.packed_views gives the six arrays on it); returns the status (0 ok; "
+          "2 q or dq not finite: out untouched).")
+      .def(
+          "kinematics_packed",
+          [](B& b, const In<N>& q, const In<N>& dq, Packed out) {
+            const int n = b.model.n();
+            require(out.shape(0) == packed_size(n, false), "out must have shape (" + std::to_string(packed_size(n, false)) + ",)");
+            const Status s = run_kinematics(b, q, dq);
+            if (s == Status::Ok) write_packed(b.out, n, out.data(), false);
+            return static_cast<int>(s);
+          },
+          nb::arg("q").noconvert(), nb::arg("dq").noconvert(), nb::arg("out").noconvert(),
+          "kinematics() into one float64 vector of size 8 + 16 n: x | J | J̇ (column-major); returns the status.")
       .def(
           "kinematics",
           [](B& b, const In<N>& q, const In<N>& dq) {

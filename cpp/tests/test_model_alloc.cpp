@@ -1,7 +1,8 @@
 // No heap allocation inside dqa::RobotModel<N>::terms(): malloc, calloc, realloc and the aligned
 // allocators are interposed in this program (glibc's __libc_* underneath) and counted while a
-// flag is up; operator new goes through malloc. A canary (one Eigen::MatrixXd in the counted
-// window) must be counted, else the counter is broken and the test fails.
+// flag is up; operator new goes through malloc. Two canaries (one Eigen::MatrixXd in the counted
+// window; a pinocchio::Data built inside libpinocchio) must be counted, else the counter is
+// broken and the test fails. 10,000 calls per instantiation (N = 7 and Dynamic) are counted.
 //
 // Usage: test_model_alloc [SPEC_FILE [q_1 … q_n dq_1 … dq_n]]  (spec: core_model.write_spec;
 // without one, a synthetic 7-joint arm). With a state, prints the terms there after "values:"
@@ -15,6 +16,8 @@
 #include <random>
 #include <vector>
 
+
+#include <pinocchio/multibody.hpp>
 
 #include "dqadmittance/model.hpp"
 #include "spec_io.hpp"
@@ -109,7 +112,7 @@ void run(const dqa::ModelSpec& spec, const char* label) {
   dqa::Terms<N> out(n);
   std::mt19937 rng(7);
   std::uniform_real_distribution<double> u(-2.5, 2.5);
-  std::vector<dqa::VecN<N>> qs(500, dqa::VecN<N>::Zero(n)), dqs(500, dqa::VecN<N>::Zero(n));
+  std::vector<dqa::VecN<N>> qs(10000, dqa::VecN<N>::Zero(n)), dqs(10000, dqa::VecN<N>::Zero(n));
   for (size_t k = 0; k < qs.size(); ++k)
     for (int i = 0; i < n; ++i) {
       qs[k][i] = u(rng);
@@ -122,6 +125,17 @@ void run(const dqa::ModelSpec& spec, const char* label) {
               with_canary);
   check(in_terms == 0, "no allocation inside terms()");
   check(with_canary > 0, "the canary allocation is counted");
+  // a second canary inside a shared library: a pinocchio::Data built by libpinocchio_default
+  allocations = 0;
+  counting = true;
+  {
+    pinocchio::Data data(model.pinocchio_model());
+    sink = sink + static_cast<double>(data.oMi.size());
+  }
+  counting = false;
+  const long in_library = allocations.load();
+  std::printf("%s: library canary caught (%ld allocations)\n", label, in_library);
+  check(in_library > 0, "an allocation inside libpinocchio is counted");
   // kinematics() alone, and the non-finite input
   dqa::VecN<N> bad = qs[2];
   bad[n - 1] = std::nan("");

@@ -24,6 +24,7 @@ from .compiled.linalg import symmetrize_upper as _symmetrize_upper
 from .errors import InvalidInputError
 from .validation import TOO_LARGE, integer, real_array
 from .robots.mjcf import MjcfExtras, build_mjcf
+from .robots.core_model import packed_size, packed_views
 from .robots.dq_pinocchio import PinocchioDQ
 from .robots.params import RobotParams, _positive_vector
 from .robots.pinocchio_model import EFFECTOR_FRAME, build_pinocchio_model
@@ -175,12 +176,13 @@ class RobotModel:
         return self
 
     def _init_core(self) -> None:
-        """The compiled model (shared with :attr:`dq_pinocchio`) and the output arrays that
-        :meth:`_raw_terms` writes into (J, J̇ column-major as dqrobotics', M, C row-major as
-        Pinocchio's Python bindings)."""
-        n = self.n
+        """The compiled model (shared with :attr:`dq_pinocchio`) and the packed output vector
+        that :meth:`_raw_terms` has it write into, with its six views (J, J̇ column-major as
+        dqrobotics', M, C row-major as Pinocchio's Python bindings)."""
         self._core = self.dq_pinocchio.core
-        self._out = (np.zeros(8), np.zeros((8, n), order="F"), np.zeros((8, n), order="F"), np.zeros((n, n)), np.zeros((n, n)), np.zeros(n))
+        self._size = packed_size(self.n)
+        self._buf = np.zeros(self._size)
+        self._out = packed_views(self._buf, self.n)
 
     # -- limits ---------------------------------------------------------------------------
     @property
@@ -224,8 +226,11 @@ class RobotModel:
             dq = _check_joint_vector(dq, self.n, "dq")
             if not math.hypot(*q.tolist(), *dq.tolist()) <= TOO_LARGE:
                 raise InvalidInputError(f"q and dq too large to be joint angles/velocities (norm beyond {TOO_LARGE:g}): {q}, {dq}")
-        if self.dq_backend == "pinocchio":  # new arrays from the compiled model
-            x_vec, J, J_dot, M, C, g = self._core.terms(q, dq)
+        if self.dq_backend == "pinocchio":  # new arrays (views on one new vector) from the core
+            buf = np.empty(self._size)
+            if self._core.terms_packed(q, dq, buf):  # q, dq were checked finite above
+                raise InvalidInputError(f"q and dq must be finite (no NaN/Inf), got {q}, {dq}")
+            x_vec, J, J_dot, M, C, g = packed_views(buf, self.n)
             return ModelTerms(x=DQ(x_vec), x_vec=x_vec, J=J, J_dot=J_dot, M=M, C=C, g=g)
         x_vec, J, J_dot, M, C, g, x = self._raw_terms(q, dq)
         return ModelTerms(x=x, x_vec=x_vec, J=J, J_dot=J_dot, M=M.copy(), C=C.copy(), g=g.copy())
@@ -233,15 +238,14 @@ class RobotModel:
     def _raw_terms(self, q: np.ndarray, dq: np.ndarray):
         """``(x_vec, J, J̇, M, C, g, x)`` with no input checks (q, q̇ float64 arrays of shape
         (n,)) and no copies: with the ``"pinocchio"`` backend the arrays are this model's own
-        output buffers, written by the compiled core (``terms_into``) and valid until the next
-        call (NaN throughout if q or q̇ is not finite); with ``"dqrobotics"`` Pinocchio's
+        output buffers (views on one vector), written by the compiled core (``terms_packed``)
+        and valid until the next call (NaN throughout if q or q̇ is not finite); with ``"dqrobotics"`` Pinocchio's
         returns (M symmetrised in place). For the compiled trial loop, which consumes them at
         once; :meth:`terms` is the public form."""
         if self.dq_backend == "pinocchio":
             out = self._out
-            if self._core.terms_into(q, dq, *out):  # a non-finite input: NaN, as Pinocchio gives
-                for a in out:
-                    a.fill(np.nan)
+            if self._core.terms_packed(q, dq, self._buf):  # a non-finite input: NaN, as Pinocchio gives
+                self._buf.fill(np.nan)
             return (*out, DQ(out[0]))
         model, data = self.pin_model, self.pin_data
         kin = self.kinematics

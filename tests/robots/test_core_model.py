@@ -18,7 +18,7 @@ import dqadmittance
 from dqadmittance import _core
 from dqadmittance.errors import InvalidInputError
 from dqadmittance.robots import from_urdf, panda
-from dqadmittance.robots.core_model import build_core_model, model_spec, write_spec
+from dqadmittance.robots.core_model import build_core_model, model_spec, packed_size, packed_views, write_spec
 from dqadmittance.robots.dq_pinocchio import JACOBIAN_FRAME, joint_axis
 
 ARM6 = Path(__file__).with_name("arm6.urdf")
@@ -180,10 +180,19 @@ def test_binding_forms_agree_and_layouts(robots):
             assert np.array_equal(a, b)
         for a, b in zip(core.kinematics(q[0], dq[0]), new[:3]):
             assert np.array_equal(a, b)
-        assert new[1].flags["F_CONTIGUOUS"] and new[2].flags["F_CONTIGUOUS"]
-        assert new[3].flags["C_CONTIGUOUS"] and new[4].flags["C_CONTIGUOUS"]
+        packed, kin = np.zeros(packed_size(n)), np.zeros(packed_size(n, dynamics=False))
+        assert core.terms_packed(q[0], dq[0], packed) == 0 and core.kinematics_packed(q[0], dq[0], kin) == 0
+        public = robot.terms(q[0], dq[0])
         raw = robot._raw_terms(q[0], dq[0])
-        for a, b in zip(raw[:6], new):
+        for forms in (new, packed_views(packed, n), raw[:6], [getattr(public, k) for k in NAMES]):
+            assert len(forms) == 6
+            for a, b in zip(forms, new):
+                assert a.shape == b.shape and np.array_equal(a, b)
+            assert forms[1].flags["F_CONTIGUOUS"] and forms[2].flags["F_CONTIGUOUS"]
+            assert forms[3].flags["C_CONTIGUOUS"] and forms[4].flags["C_CONTIGUOUS"]
+        for a, b in zip(packed_views(kin, n), new[:3]):
+            assert np.array_equal(a, b)
+        for a, b in zip(robot.dq_pinocchio.terms(q[0], dq[0]), new[:3]):
             assert np.array_equal(a, b)
         # strided inputs and outputs (any strides: no copies demanded of the caller)
         qs = np.zeros((n, 2))
@@ -218,6 +227,12 @@ def test_non_finite_input_and_refusals(robots):
         core.terms(np.zeros(n + 1), np.zeros(n + 1))
     with pytest.raises(ValueError, match="output arrays"):
         core.terms_into(np.zeros(n), np.zeros(n), *out[:5], np.zeros(n + 1))
+    packed = np.full(packed_size(n), 7.0)
+    assert core.terms_packed(bad, np.zeros(n), packed) == 2 and np.all(packed == 7.0)
+    with pytest.raises(ValueError, match="shape"):
+        core.terms_packed(np.zeros(n), np.zeros(n), np.zeros(packed_size(n) - 1))
+    with pytest.raises(TypeError):  # a strided output vector is refused, not copied
+        core.terms_packed(np.zeros(n), np.zeros(n), np.zeros(2 * packed_size(n))[::2])
     # construction: the spec's checks
     spec = model_spec(robot.pin_model, robot.effector_frame_id)
     with pytest.raises(ValueError, match="for 7 joints"):

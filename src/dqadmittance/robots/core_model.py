@@ -84,13 +84,34 @@ def build_core_model(model: pin.Model, frame_id: int):
     joints, else ``_core.RobotModelX``. Methods (float64 arrays of shape (n,) in):
     ``terms(q, dq)`` → (x_vec (8,), J (8, n), J̇ (8, n), M, C (n, n), g (n,)) as new arrays;
     ``terms_into(q, dq, x, J, J_dot, M, C, g)`` → status (0 ok, 2 non-finite input), writing into
-    the given arrays; ``kinematics(q, dq)`` → (x_vec, J, J̇)."""
+    the given arrays; ``terms_packed(q, dq, out)`` / ``kinematics_packed(q, dq, out)`` → status,
+    writing into one float64 vector (:func:`packed_size`, :func:`packed_views`: the fastest form
+    from Python, one array argument); ``kinematics(q, dq)`` → (x_vec, J, J̇)."""
     spec = model_spec(model, frame_id)
     cls = _core.RobotModel7 if model.nv == 7 else _core.RobotModelX
     try:
         return cls(**spec)
     except ValueError as exc:
         raise InvalidInputError(f"cannot build the compiled model of {model.name!r}: {exc}") from None
+
+
+def packed_size(n: int, dynamics: bool = True) -> int:
+    """Length of the packed output vector of ``terms_packed`` (``dynamics``) or
+    ``kinematics_packed``: 8 + 16 n (+ 2 n² + n)."""
+    return 8 + 16 * n + (2 * n * n + n if dynamics else 0)
+
+
+def packed_views(buf: np.ndarray, n: int) -> tuple:
+    """The arrays on a packed output vector (no copies): ``(x_vec (8,), J (8, n), J̇ (8, n))``
+    and, if ``buf`` holds the dynamics, ``M (n, n), C (n, n), g (n,)`` as well. J, J̇ are
+    column-major (as dqrobotics returns them), M, C row-major (as Pinocchio's Python
+    bindings)."""
+    a, b, c = 8, 8 + 8 * n, 8 + 16 * n
+    views = (buf[:a], buf[a:b].reshape(n, 8).T, buf[b:c].reshape(n, 8).T)
+    if buf.shape[0] == c:
+        return views
+    d, e = c + n * n, c + 2 * n * n
+    return (*views, buf[c:d].reshape(n, n), buf[d:e].reshape(n, n), buf[e:])
 
 
 def write_spec(path, spec: dict) -> None:
@@ -111,4 +132,4 @@ def write_spec(path, spec: dict) -> None:
         f.write("\n".join(lines) + "\n")
 
 
-__all__ = ["JOINT_TYPES", "build_core_model", "check_serial_chain", "model_spec", "write_spec"]
+__all__ = ["JOINT_TYPES", "build_core_model", "check_serial_chain", "model_spec", "packed_size", "packed_views", "write_spec"]

@@ -34,7 +34,7 @@ import pinocchio as pin
 from dqrobotics import DQ
 
 from ..errors import InvalidInputError
-from .core_model import build_core_model, check_serial_chain
+from .core_model import build_core_model, check_serial_chain, packed_size, packed_views
 
 #: the reference frame of the Pinocchio Jacobians used (see the module docstring)
 JACOBIAN_FRAME = pin.ReferenceFrame.WORLD
@@ -77,14 +77,15 @@ class PinocchioDQ:
         self.data = model.createData() if data is None else data
         #: the compiled model (``_core.RobotModel7`` / ``RobotModelX``) that computes the terms
         self.core = build_core_model(model, self.frame_id)
+        self._size = packed_size(self.n, dynamics=False)
 
     def terms(self, q: np.ndarray, dq: np.ndarray):
         """``(x_vec, J, J̇)`` at (q, q̇), both float64 arrays of shape (n,): new float64 arrays
         (J, J̇ column-major, as dqrobotics'). InvalidInputError if q or q̇ is not finite."""
-        try:
-            return self.core.kinematics(q, dq)
-        except ValueError as exc:
-            raise InvalidInputError(str(exc)) from None
+        buf = np.empty(self._size)
+        if self.core.kinematics_packed(q, dq, buf):
+            raise InvalidInputError(f"q and dq must be finite (no NaN/Inf), got {q}, {dq}")
+        return packed_views(buf, self.n)
 
     def pose(self, q: np.ndarray) -> np.ndarray:
         """``vec8 x`` at q."""
