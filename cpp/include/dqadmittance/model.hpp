@@ -78,7 +78,7 @@ class RobotModel {
   /// non-finite numbers, a non-unit axis, a negative mass or armature.
   explicit RobotModel(const ModelSpec& spec);
   ~RobotModel();
-  RobotModel(RobotModel&&) noexcept;
+  RobotModel(RobotModel&&) noexcept;  // a moved-from model may only be destroyed or assigned
   RobotModel& operator=(RobotModel&&) noexcept;
   RobotModel(const RobotModel&) = delete;
   RobotModel& operator=(const RobotModel&) = delete;
@@ -86,9 +86,12 @@ class RobotModel {
   /// Number of joints n.
   int n() const { return n_; }
 
-  /// Every term at (q [rad], q̇ [rad/s]), both size n: out.x (vec8), out.J, out.J_dot (8×n),
-  /// out.M (n×n, symmetric, armature included) [kg m²], out.C (n×n; C q̇ the Coriolis and
-  /// centrifugal torque), out.g (n) [N m]. `out` must be sized for n (Terms<N>(n)).
+  /// Every term at (q [rad], q̇ [rad/s]), both size n, base frame: out.x = vec8 of the
+  /// effector's unit DQ pose (the spec's effector frame, e.g. the flange), out.J (8×n) with
+  /// vec8 ẋ = J q̇, out.J_dot (8×n) = dJ/dt along q̇, out.M (n×n, symmetric, armature
+  /// included; the paper's eq. 19) [kg m²], out.C (n×n; C q̇ the Coriolis and centrifugal
+  /// torque) [N m s], out.g (n) the gravity torque [N m] (M q̈ + C q̇ + g = τ). `out` must be
+  /// sized for n (Terms<N>(n)). Bit-identical to dqadmittance's Python route (tested).
   /// Pinocchio calls, in this order on one Data (as dqadmittance.model.RobotModel._raw_terms):
   /// computeJointJacobiansTimeVariation, updateFramePlacement, getFrameJacobian,
   /// getFrameJacobianTimeVariation (WORLD), crba (upper triangle, then symmetrised),
@@ -108,7 +111,7 @@ class RobotModel {
   const ModelSpec& spec() const;
   /// The Pinocchio model built from the spec (the effector frame is frame_id()), and the Data
   /// that terms() works in: other algorithms may use it between calls (terms() recomputes
-  /// everything it reads).
+  /// everything it reads; after terms(), data.M holds crba's upper triangle only).
   const pinocchio::Model& pinocchio_model() const;
   pinocchio::Data& pinocchio_data();
   std::size_t frame_id() const;
