@@ -99,3 +99,8 @@ class URDFError(InvalidInputError):
     """A URDF this library cannot use as a serial arm: unreadable, a tree, a joint other than
     revolute or fixed, a missing limit, an unknown effector link. The message names the joint
     or link and what to change."""
+
+
+class CoreBuildError(DQAdmittanceError, ImportError):
+    """The compiled core (``dqadmittance._core``) is missing or was built against other library
+    versions than those loaded; the message says which and how to rebuild."""
