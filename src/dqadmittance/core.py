@@ -4,7 +4,8 @@ example program) were installed.
 
 The core is built by ``pip install .`` (scikit-build-core + nanobind) against the C++ parts of
 the registry wheels: Pinocchio from ``pin``, Eigen from ``cmeel-eigen`` and MuJoCo's C API from
-``mujoco``. Importing this module checks that the MuJoCo library loaded at run time is the one
+``mujoco``. Importing this module (it does not import MuJoCo's Python package, so ``MUJOCO_GL`` may
+still be set afterwards) checks that the MuJoCo library loaded at run time is the one
 whose headers the core was compiled with, and that Pinocchio's version is the one it was built
 against; a mismatch (an upgraded wheel without a rebuild) is a :class:`~dqadmittance.errors.CoreBuildError`
 naming both versions and the fix, never a crash in a step.
@@ -15,7 +16,6 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-import mujoco  # noqa: F401  (loads libmujoco before the core, which links the same file)
 import pinocchio
 
 from .errors import CoreBuildError
