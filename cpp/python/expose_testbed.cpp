@@ -126,7 +126,7 @@ void expose_testbed(nb::module_& root) {
       .def_prop_ro("n", &Sensor::n)
       .def_prop_ro("normals_per_reading", &Sensor::normals_per_reading)
       .def_prop_ro("filter_started", &Sensor::filter_started)
-      .def_prop_ro("filter_state", [](const Sensor& s) { return copy_out(s.filter_state()); })
+      .def_prop_ro("filter_state", [](const Sensor& s) { return copy_out(s.filter_state()); }, nb::rv_policy::move)
       .def("reset", &Sensor::reset, "restart the F/T low-pass")
       .def(
           "read_mjdata",
@@ -226,9 +226,9 @@ void expose_testbed(nb::module_& root) {
           },
           nb::arg("q").noconvert(), nb::arg("w").noconvert(), nb::arg("k"),
           "inject the faults of reading k and check it: the result bits (0: passed on unchanged)")
-      .def_prop_ro("q_out", [](const Guard& g) { return copy_out(g.q_out()); })
-      .def_prop_ro("w_out", [](const Guard& g) { return copy_out(g.w_out()); })
-      .def_prop_ro("good", [](const Guard& g) { return copy_out(g.good()); })
+      .def_prop_ro("q_out", [](const Guard& g) { return copy_out(g.q_out()); }, nb::rv_policy::move)
+      .def_prop_ro("w_out", [](const Guard& g) { return copy_out(g.w_out()); }, nb::rv_policy::move)
+      .def_prop_ro("good", [](const Guard& g) { return copy_out(g.good()); }, nb::rv_policy::move)
       .def(
           "event",
           [](const Guard& g, int sensor) {

@@ -14,7 +14,7 @@ BackwardDifference<N>::BackwardDifference(int n, double Ts, double alpha)
   if (n < 1 || (N != Eigen::Dynamic && n != N))
     throw std::invalid_argument("BackwardDifference: n = " + std::to_string(n) + " joints is not allowed here");
   if (!(Ts > 0.0) || !std::isfinite(Ts)) throw std::invalid_argument("BackwardDifference: Ts must be > 0 and finite");
-  if (!(alpha >= 0.0 && alpha < 1.0)) throw std::invalid_argument("BackwardDifference: alpha must be in [0, 1)");
+  if (!(alpha >= 0.0 && alpha <= 1.0)) throw std::invalid_argument("BackwardDifference: alpha must be in [0, 1]");
   reset();
 }
 

@@ -31,8 +31,8 @@ SensorModel<N>::SensorModel(int n, const SensorParams& params)
   if (!(p_.encoder_noise >= 0.0) || !(p_.encoder_resolution >= 0.0) || !std::isfinite(p_.encoder_noise) ||
       !std::isfinite(p_.encoder_resolution))
     throw std::invalid_argument("SensorModel: encoder noise and resolution must be finite and >= 0");
-  if (!(p_.ft_alpha >= 0.0 && p_.ft_alpha < 1.0))
-    throw std::invalid_argument("SensorModel: the F/T filter pole alpha must be in [0, 1)");
+  if (!(p_.ft_alpha >= 0.0 && p_.ft_alpha <= 1.0))
+    throw std::invalid_argument("SensorModel: the F/T filter pole alpha must be in [0, 1]");
   if (!p_.ft_std.allFinite() || (p_.ft_std.array() < 0.0).any() || !p_.ft_bias.allFinite() ||
       !p_.tool_weight.allFinite() || !std::isfinite(p_.tool_com_z))
     throw std::invalid_argument("SensorModel: F/T noise, bias and tool weight must be finite (noise >= 0)");

@@ -14,7 +14,7 @@ namespace dqa {
 template <int N>
 class BackwardDifference {
  public:
-  /// n joints (n = N for fixed N), period Ts [s] > 0, filter pole α in [0, 1) (0: none; the
+  /// n joints (n = N for fixed N), period Ts [s] > 0, filter pole α in [0, 1] (0: none; the
   /// caller computes exp(−2π f_c Ts), so that Python and C++ use the same number).
   /// Throws std::invalid_argument otherwise.
   BackwardDifference(int n, double Ts, double alpha = 0.0);

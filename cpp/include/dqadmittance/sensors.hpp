@@ -35,7 +35,7 @@ struct SensorParams {
   double tool_com_z = 0.0;          ///< the tool's CoM height on the flange z axis [m]
   Vec6 ft_bias = Vec6::Zero();      ///< F/T bias [f; m] [N, N m], sensor frame
   Vec6 ft_std = Vec6::Zero();       ///< F/T white-noise std per channel [N, N m]
-  double ft_alpha = 0.0;            ///< F/T low-pass pole exp(−2π f_c Ts) in [0, 1) (0: no filter)
+  double ft_alpha = 0.0;            ///< F/T low-pass pole exp(−2π f_c Ts) in [0, 1] (0: no filter)
   int site = 0;                     ///< MuJoCo id of the sensor site (for read(const mjData*, ...))
   int force_adr = 0;                ///< sensordata address of the `force` sensor (3 values)
   int torque_adr = 0;               ///< sensordata address of the `torque` sensor (3 values)
@@ -53,7 +53,7 @@ template <int N>
 class SensorModel {
  public:
   /// Throws std::invalid_argument on n < 1 (or n ≠ N for fixed N), negative noise or
-  /// resolution, α outside [0, 1), negative addresses.
+  /// resolution, α outside [0, 1], negative addresses.
   SensorModel(int n, const SensorParams& params);
 
   int n() const { return n_; }

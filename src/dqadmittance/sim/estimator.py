@@ -12,11 +12,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..compiled import testbed as _kernel
+from .._core import testbed as _core
 from ..validation import control_period, positive_number
 from ..errors import InvalidInputError
-
-_step = _kernel.backward_difference_step
 
 
 class BackwardDifference:
@@ -37,24 +35,21 @@ class BackwardDifference:
         self.n, self.Ts, self.cutoff_hz = int(n), Ts, cutoff_hz
         self.alpha = 0.0 if cutoff_hz is None else float(np.exp(-2.0 * np.pi * cutoff_hz * Ts))
         self._inv_ts = 1.0 / Ts
-        self.reset()
+        # the state and the arithmetic live in the C++ core (dqadmittance/estimator.hpp)
+        self._core = _core.BackwardDifference(self.n, Ts, self.alpha)
 
     def reset(self) -> None:
         """Forget the past samples (the next update gives q̇ = q̈ = 0)."""
-        self._q = None
-        self._dq = np.zeros(self.n)
-        self._ddq = np.zeros(self.n)
+        self._core.reset()
 
     def update(self, q) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Take the new angles q [rad] (shape (n,)); return (q, q̇ [rad/s], q̈ [rad/s²]), copies."""
         q = np.asarray(q, dtype=float)
         if q.shape != (self.n,):
             raise InvalidInputError(f"q must have shape ({self.n},), got {q.shape}")
-        if self._q is None:
-            self._q = q.copy()
-        else:  # the state arrays are updated in place (one compiled call, nothing allocated)
-            _step(q, self._q, self._dq, self._ddq, self._inv_ts, self.alpha)
-        return self._q.copy(), self._dq.copy(), self._ddq.copy()
+        if not q.flags.c_contiguous:
+            q = np.ascontiguousarray(q)
+        return self._core.update(q)
 
 
 __all__ = ["BackwardDifference"]

@@ -50,7 +50,7 @@ import numpy as np
 
 import mujoco
 
-from ..compiled import testbed as _kernel
+from .._core import testbed as _core
 from ..validation import control_period
 from ..errors import DivergenceError, InvalidInputError
 from ..model import MjcfExtras, RobotModel
@@ -216,10 +216,16 @@ class MujocoPlant(Plant):
         self._noisy_ft = bool(np.any(self._ft_std > 0))
         fc = cfg.ft_filter_hz
         self._ft_alpha = 0.0 if fc == 0 else float(np.exp(-2.0 * np.pi * fc * Ts))
-        self._w_filt = np.zeros(6)
-        self._filt_started = False
         self._enc_noise, self._enc_res = float(cfg.encoder_noise), float(cfg.encoder_resolution)
-        self._n_normals = (self.n if cfg.encoder_noise > 0 else 0) + (6 if self._noisy_ft else 0)
+        # the sensor model (C++, dqadmittance/sensors.hpp): encoders, F/T with the tool's weight
+        # removed, bias, noise and low-pass, read straight from this plant's mjData
+        self._sensor = _core.SensorModel(
+            self.n, self._enc_noise, self._enc_res, self._tool_weight, float(self._tool_com[2]), self._bias,
+            self._ft_std, self._ft_alpha, int(self._site), self._fa, self._ta,
+        )
+        self._n_normals = self._sensor.normals_per_reading
+        if self._n_normals != (self.n if cfg.encoder_noise > 0 else 0) + (6 if self._noisy_ft else 0):
+            raise RuntimeError("the sensor model's noise draws differ from the plant's")  # pragma: no cover
         self._no_normals = np.zeros(0)
         self._opt = m.opt
         self._forwarded = False
@@ -332,14 +338,14 @@ class MujocoPlant(Plant):
         # views into MjData (valid for its lifetime), read every step
         self._warnings = d.warning.number
         self._qpos, self._qvel, self._ctrl = d.qpos, d.qvel, d.ctrl
-        self._xmat, self._sensordata = d.site_xmat, d.sensordata
         self.data.qpos[:] = q0
         self.data.qvel[:] = dq0
         self._steps = 0
         self._rng = np.random.default_rng(self.seed)
         self._normals, self._normal_row = np.zeros((0, self._n_normals)), 0
         self._attached = None
-        self._filt_started = False
+        self._sensor.reset()  # the F/T low-pass restarts at the next reading
+        self._data_address = int(d._address)  # the C++ sensor model reads this mjData
         self._sync_payload()
         mujoco.mj_forward(self.model, self.data)
         # until the first apply() the arm is held still (as by the controller before the trial):
@@ -377,14 +383,9 @@ class MujocoPlant(Plant):
         opt.disableflags = flags
         self._forwarded = True  # position and velocity stages of this state are current
         # encoders; F/T: environment on the effector, sensor frame, tool weight removed (module
-        # docstring), bias, noise and low-pass — one compiled call
+        # docstring), bias, noise and low-pass — one call of the C++ sensor model on this mjData
         normals = self._next_normals() if self._n_normals else self._no_normals
-        q, w, w_true = _kernel.read_sensors(
-            self._qpos, self.n, self._enc_noise, self._enc_res, self._xmat[self._site], self._sensordata,
-            self._fa, self._ta, self._tool_weight, self._tool_com[2], self._bias, self._ft_std, normals,
-            self._ft_alpha, self._w_filt, self._filt_started,
-        )
-        self._filt_started = True
+        q, w, w_true = self._sensor.read_mjdata(self._data_address, normals)
         self.last_true_wrench = w_true
         if self.surface is not None:
             self.last_contact = self._read_contact()
@@ -414,7 +415,9 @@ class MujocoPlant(Plant):
         tau = np.asarray(tau, dtype=float)
         if tau.shape != (self.n,):
             raise InvalidInputError(f"tau must have shape ({self.n},), got {tau.shape}")
-        tau, finite = _kernel.clip_finite(tau, self.tau_max)
+        if not tau.flags.c_contiguous:
+            tau = np.ascontiguousarray(tau)
+        tau, finite = _core.clip_finite(tau, self.tau_max)
         if not finite:
             raise DivergenceError(f"non-finite torque {np.asarray(tau_in)}", self._steps)
         self._sync_payload()

@@ -17,8 +17,9 @@ plausibility (bounds derived from the robot's limits, the sensor's range and Ts;
 :mod:`dqadmittance.sim.testbed`), replaces an implausible channel by its last good value for a
 bounded number of periods, and stops the trial with
 :class:`~dqadmittance.errors.SensorFaultError` (status ``"sensor_fault"``) beyond that. The
-injection and the checks are one compiled call per step
-(:func:`dqadmittance.compiled.testbed.guard_readings`), the same in both trial loops.
+injection and the checks are one call per step of the C++ core (``SensorGuard`` of
+``cpp/include/dqadmittance/safety.hpp``, as is the monitor of :meth:`Safety.check`), the same
+in both trial loops.
 
 Faults corrupt the reading as delivered to the controller (after the F/T sensor's own
 low-pass): ``ft_spike`` and ``ft_bias_step`` add ``magnitude`` [N or N m] to one channel (or all),
@@ -41,7 +42,8 @@ from typing import Any
 
 import numpy as np
 
-from ..compiled import testbed as _kernel
+from .._core import testbed as _core
+from ..compiled import testbed as _kernel  # saturate (the control step's; moves with it)
 from ..validation import positive_number
 from ..errors import DivergenceError, InvalidInputError, SafetyStopError, SensorFaultError
 
@@ -83,7 +85,8 @@ class Safety:
         if not isinstance(speed_reflex, (bool, np.bool_)):
             raise InvalidInputError(f"speed_reflex must be True or False, got {speed_reflex!r}")
         self.speed_reflex = bool(speed_reflex)
-        self._inv_qd_max = 1.0 / self.qd_max
+        # the state monitor and its counters (C++: JointMonitor of dqadmittance/safety.hpp)
+        self._monitor = _core.JointMonitor(self.q_min, self.q_max, self.qd_max, f, self.speed_reflex, LIMIT_MARGIN)
         self.reset()
 
     @classmethod
@@ -94,10 +97,23 @@ class Safety:
     def reset(self) -> None:
         self.saturated_steps = 0
         self.saturated_per_joint = np.zeros(self.n, dtype=np.int64)
-        self.limit_steps = 0
-        self.overspeed_steps = 0
-        self.max_speed_ratio = 0.0
+        self._monitor.reset()
         self.last_saturated = False
+
+    @property
+    def limit_steps(self) -> int:
+        """Checked states with a joint within LIMIT_MARGIN of a limit."""
+        return self._monitor.limit_steps
+
+    @property
+    def overspeed_steps(self) -> int:
+        """Checked states with some |q̇ᵢ| > q̇_max,i."""
+        return self._monitor.overspeed_steps
+
+    @property
+    def max_speed_ratio(self) -> float:
+        """max |q̇ᵢ|/q̇_max,i over the checked finite states."""
+        return self._monitor.max_speed_ratio
 
     def filter(self, tau, step: int = -1) -> np.ndarray:
         """The torque actually sent: ``tau`` clipped to ±τ_max (a new array).
@@ -123,30 +139,26 @@ class Safety:
 
     def check(self, q, dq, step: int = -1) -> None:
         """Monitor the (true) state; raise :class:`DivergenceError` if it is non-finite or too fast."""
-        q = np.asarray(q, dtype=float)
-        dq = np.asarray(dq, dtype=float)
+        q = np.ascontiguousarray(q, dtype=float)
+        dq = np.ascontiguousarray(dq, dtype=float)
         if q.shape != (self.n,) or dq.shape != (self.n,):
             raise InvalidInputError(f"q and dq must have shape ({self.n},), got {q.shape} and {dq.shape}")
-        finite, r, j, at_limit = _kernel.monitor(q, dq, self._inv_qd_max, self.q_min, self.q_max, LIMIT_MARGIN)
-        if not finite:
+        code = self._monitor.check(q, dq)  # counts over-speed and joint-limit steps, max ratio
+        if not code:
+            return
+        if code == _core.MONITOR_NON_FINITE:
             raise DivergenceError("non-finite joint state", step)
-        if r > self.max_speed_ratio:
-            self.max_speed_ratio = r
-        if r > 1.0:
-            self.overspeed_steps += 1
-            if r > self.speed_bound_factor:
-                raise DivergenceError(
-                    f"joint {j + 1} speed {dq[j]:.3g} rad/s beyond the bound {self.speed_bound[j]:.3g} rad/s "
-                    f"({self.speed_bound_factor:g} x the limit)",
-                    step,
-                )
-            if self.speed_reflex:
-                raise SafetyStopError(
-                    f"speed reflex: joint {j + 1} speed {dq[j]:.3g} rad/s beyond its limit {self.qd_max[j]:.3g} rad/s",
-                    step,
-                )
-        if at_limit:
-            self.limit_steps += 1
+        j = self._monitor.joint
+        if code == _core.MONITOR_SPEED_BOUND:
+            raise DivergenceError(
+                f"joint {j + 1} speed {dq[j]:.3g} rad/s beyond the bound {self.speed_bound[j]:.3g} rad/s "
+                f"({self.speed_bound_factor:g} x the limit)",
+                step,
+            )
+        raise SafetyStopError(  # MONITOR_SPEED_REFLEX
+            f"speed reflex: joint {j + 1} speed {dq[j]:.3g} rad/s beyond its limit {self.qd_max[j]:.3g} rad/s",
+            step,
+        )
 
     def summary(self) -> dict:
         """JSON-able counters."""
@@ -175,16 +187,15 @@ FT_FAULTS = ("ft_spike", "ft_dropout", "ft_bias_step")
 ENCODER_FAULTS = ("encoder_glitch", "encoder_freeze")
 FAULT_KINDS = FT_FAULTS + ENCODER_FAULTS
 _KIND_CODE = {
-    "ft_spike": _kernel.FAULT_FT_SPIKE,
-    "ft_dropout": _kernel.FAULT_FT_DROPOUT,
-    "ft_bias_step": _kernel.FAULT_FT_BIAS_STEP,
-    "encoder_glitch": _kernel.FAULT_ENCODER_GLITCH,
-    "encoder_freeze": _kernel.FAULT_ENCODER_FREEZE,
+    "ft_spike": _core.FAULT_FT_SPIKE,
+    "ft_dropout": _core.FAULT_FT_DROPOUT,
+    "ft_bias_step": _core.FAULT_FT_BIAS_STEP,
+    "encoder_glitch": _core.FAULT_ENCODER_GLITCH,
+    "encoder_freeze": _core.FAULT_ENCODER_FREEZE,
 }
 FT_CHANNELS = ("fx", "fy", "fz", "mx", "my", "mz")
 N_JOINTS = 7
-_guard = _kernel.guard_readings
-_WHY = {_kernel.WHY_NONFINITE: "non-finite", _kernel.WHY_RANGE: "out of range", _kernel.WHY_JUMP: "jump"}
+_WHY = {_core.WHY_NONFINITE: "non-finite", _core.WHY_RANGE: "out of range", _core.WHY_JUMP: "jump"}
 
 
 def _finite_float(value: Any, name: str) -> float:
@@ -343,15 +354,12 @@ class SensorGuard:
             k0, k1 = f.window(Ts)
             table[i] = (_KIND_CODE[f.kind], k0, k1, -1 if f.channel is None else f.channel, f.magnitude)
         self._faults = table
-        self._out = np.empty(n + 6)
-        self._info = np.zeros(8)
+        # injection, checks, good values, hold counts: C++ (SensorGuard of dqadmittance/safety.hpp)
+        self._core = _core.SensorGuard(n, self._lim, self.hold_max, table)
         self.reset()
 
     def reset(self) -> None:
-        self._frozen = np.zeros((len(self.faults), self.n))
-        self._good = np.zeros(self.n + 6)
-        self._good_q, self._good_w = self._good[: self.n], self._good[self.n :]  # views
-        self._held = np.zeros(self.n + 8, dtype=np.int64)
+        self._core.reset()
         self.events = 0
         self.encoder_held = 0
         self.ft_held = 0
@@ -365,20 +373,21 @@ class SensorGuard:
             SensorFaultError: a channel stayed implausible beyond the hold limit (or the first
                 reading is implausible: there is no good value to hold).
         """
-        code = _guard(meas.q, meas.wrench, k, self._faults, self._frozen, self._lim, self.hold_max, self._good,
-                      self._held, self._info, self._out)
+        # (the readings themselves where they are float64 and contiguous, as the plants' are)
+        code = self._core.read(np.ascontiguousarray(meas.q, dtype=float), np.ascontiguousarray(meas.wrench, dtype=float), k)
         if not code:
             return meas
         return self._handle(code, meas, k)
 
     def _handle(self, code: int, meas, k: int):
-        info = self._info
-        for sensor, held_bit, fault_bit, io in (("encoder", _kernel.ENC_HELD, _kernel.ENC_FAULT, 0), ("ft", _kernel.FT_HELD, _kernel.FT_FAULT, 4)):
+        guard = self._core
+        for sensor, held_bit, fault_bit, io in (("encoder", _core.ENC_HELD, _core.ENC_FAULT, 0), ("ft", _core.FT_HELD, _core.FT_FAULT, 1)):
             if not code & (held_bit | fault_bit):
                 continue
-            ch, value, why = int(info[io]), float(info[io + 1]), _WHY[int(info[io + 2])]
+            ch, value, why, held = guard.event(io)
+            why = _WHY[why]
             if code & fault_bit:
-                raise SensorFaultError(self._reason(sensor, ch, value, why, int(info[io + 3]), k), k, sensor, ch, value)
+                raise SensorFaultError(self._reason(sensor, ch, value, why, held, k), k, sensor, ch, value)
             self.events += 1
             if sensor == "encoder":
                 self.encoder_held += 1
@@ -388,18 +397,18 @@ class SensorGuard:
                 # a non-finite value as its text ("nan", "inf"): meta stays valid, comparable JSON
                 shown = value if math.isfinite(value) else repr(value)
                 self.first_events.append({"step": int(k), "sensor": sensor, "channel": ch, "value": shown, "why": why})
-        return type(meas)(meas.t, self._out[: self.n].copy(), self._out[self.n :].copy())
+        return type(meas)(meas.t, guard.q_out, guard.w_out)
 
     def _reason(self, sensor: str, ch: int, value: float, why: str, held: int, k: int) -> str:
         if sensor == "encoder":
             name = f"encoder of joint {ch + 1} (q[{ch}])"
             unit, lo, hi, step, margin = "rad", self.lim_q[0, ch], self.lim_q[1, ch], self.lim_q[2, ch], self.lim_q[3, ch]
-            good = self._good_q[ch]
+            good = self._core.good[ch]
         else:
             name = f"F/T channel {FT_CHANNELS[ch]} (w[{ch}])"
             unit = "N" if ch < 3 else "N m"
             lo, hi, step, margin = self.lim_w[0, ch], self.lim_w[1, ch], self.lim_w[2, ch], self.lim_w[3, ch]
-            good = self._good_w[ch]
+            good = self._core.good[self.n + ch]
         if why == "non-finite":
             detail = "non-finite"
         elif why == "out of range":
