@@ -26,6 +26,14 @@ constexpr int Dyn = Eigen::Dynamic;
 using In = nb::ndarray<const double, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
 using In2 = nb::ndarray<const double, nb::ndim<2>, nb::c_contig, nb::device::cpu>;
 using Out = nb::ndarray<nb::numpy, double, nb::ndim<1>>;
+using View = nb::ndarray<nb::numpy, const double, nb::ndim<1>>;
+
+/// a read-only NumPy view of an object's buffer (kept alive by the view: reference_internal);
+/// taken once, it shows every later step's values without a new array per step
+template <class V>
+View view_of(const V& v) {
+  return View(v.data(), {static_cast<size_t>(v.size())}, nb::handle());
+}
 
 /// a new NumPy array holding a copy of v[0..n)
 Out copy_out(const double* v, size_t n) {
@@ -69,6 +77,7 @@ using Guard = SensorGuard<Dyn>;
 nb::tuple sensor_result(const Sensor& s) {
   return nb::make_tuple(copy_out(s.q()), copy_out(s.wrench()), copy_out(s.true_wrench()));
 }
+constexpr auto internal = nb::rv_policy::reference_internal;
 
 }  // namespace
 
@@ -133,10 +142,14 @@ void expose_testbed(nb::module_& root) {
           [](Sensor& s, std::uintptr_t address, const In& normals) {
             need(normals, static_cast<size_t>(s.normals_per_reading()), "normals");
             s.read(reinterpret_cast<const mjData*>(address), normals.data());
-            return sensor_result(s);
           },
           nb::arg("data_address"), nb::arg("normals").noconvert(),
-          "One reading from the mjData at `data_address` (mujoco.MjData._address, after mj_forward): (q, w, w_true).")
+          "One reading from the mjData at `data_address` (mujoco.MjData._address, after mj_forward; the caller "
+          "keeps that MjData alive): the results are in the views q, wrench, true_wrench.")
+      .def_prop_ro("q", [](const Sensor& s) { return view_of(s.q()); }, internal, "view: encoder reading [rad]")
+      .def_prop_ro("wrench", [](const Sensor& s) { return view_of(s.wrench()); }, internal, "view: F/T reading")
+      .def_prop_ro("true_wrench", [](const Sensor& s) { return view_of(s.true_wrench()); }, internal,
+                   "view: the noise-free, unfiltered wrench")
       .def(
           "read",
           [](Sensor& s, const In& qpos, const In& xmat, const In& sensordata, const In& normals) {
@@ -161,9 +174,11 @@ void expose_testbed(nb::module_& root) {
           [](Estimator& e, const In& q) {
             exactly(q, static_cast<size_t>(e.n()), "q");
             e.update(q.data());
-            return nb::make_tuple(copy_out(e.q()), copy_out(e.dq()), copy_out(e.ddq()));
           },
-          nb::arg("q").noconvert(), "take q [rad]; return (q, dq, ddq) (new arrays)");
+          nb::arg("q").noconvert(), "take q [rad]; the results are in the views q, dq, ddq")
+      .def_prop_ro("q", [](const Estimator& e) { return view_of(e.q()); }, internal, "view: the last sample [rad]")
+      .def_prop_ro("dq", [](const Estimator& e) { return view_of(e.dq()); }, internal, "view: dq [rad/s]")
+      .def_prop_ro("ddq", [](const Estimator& e) { return view_of(e.ddq()); }, internal, "view: ddq [rad/s^2]");
 
   nb::class_<Monitor>(m, "JointMonitor", "True joint-state monitor (safety.hpp).")
       .def(

@@ -37,6 +37,7 @@ class BackwardDifference:
         self._inv_ts = 1.0 / Ts
         # the state and the arithmetic live in the C++ core (dqadmittance/estimator.hpp)
         self._core = _core.BackwardDifference(self.n, Ts, self.alpha)
+        self._views = (self._core.q, self._core.dq, self._core.ddq)  # read-only views of its state
 
     def reset(self) -> None:
         """Forget the past samples (the next update gives q̇ = q̈ = 0)."""
@@ -49,7 +50,9 @@ class BackwardDifference:
             raise InvalidInputError(f"q must have shape ({self.n},), got {q.shape}")
         if not q.flags.c_contiguous:
             q = np.ascontiguousarray(q)
-        return self._core.update(q)
+        self._core.update(q)
+        q, dq, ddq = self._views
+        return q.copy(), dq.copy(), ddq.copy()
 
 
 __all__ = ["BackwardDifference"]

@@ -224,6 +224,7 @@ class MujocoPlant(Plant):
             self._ft_std, self._ft_alpha, int(self._site), self._fa, self._ta,
         )
         self._n_normals = self._sensor.normals_per_reading
+        self._readings = (self._sensor.q, self._sensor.wrench, self._sensor.true_wrench)  # read-only views
         if self._n_normals != (self.n if cfg.encoder_noise > 0 else 0) + (6 if self._noisy_ft else 0):
             raise RuntimeError("the sensor model's noise draws differ from the plant's")  # pragma: no cover
         self._no_normals = np.zeros(0)
@@ -385,8 +386,10 @@ class MujocoPlant(Plant):
         # encoders; F/T: environment on the effector, sensor frame, tool weight removed (module
         # docstring), bias, noise and low-pass — one call of the C++ sensor model on this mjData
         normals = self._next_normals() if self._n_normals else self._no_normals
-        q, w, w_true = self._sensor.read_mjdata(self._data_address, normals)
-        self.last_true_wrench = w_true
+        self._sensor.read_mjdata(self._data_address, normals)
+        q, w, w_true = self._readings
+        q, w = q.copy(), w.copy()
+        self.last_true_wrench = w_true.copy()
         if self.surface is not None:
             self.last_contact = self._read_contact()
         return Measurement(self._steps * self.Ts, q, w)
