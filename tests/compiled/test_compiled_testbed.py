@@ -1,5 +1,7 @@
-"""The compiled helpers of the simulated testbed (dqadmittance.compiled.testbed) against NumPy and
-the documented formulas, and the Safety / estimator objects built on them."""
+"""The testbed's per-step kernels against NumPy and the documented formulas — the torque
+saturation (Numba, dqadmittance.compiled.testbed) and the C++ core's sensor model, estimator,
+state monitor and motor limit (dqadmittance._core.testbed) — and the Safety / estimator objects
+built on them."""
 
 import numpy as np
 import pytest
@@ -7,6 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
+from dqadmittance._core import testbed as core
 from dqadmittance.compiled import testbed as kernel
 from dqadmittance.errors import DivergenceError, InvalidInputError
 from dqadmittance.sim.estimator import BackwardDifference
@@ -69,20 +72,24 @@ def test_monitor_equals_numpy(robot, seed, speed, near):
         q[j] = (robot.q_max[j] if rng.random() < 0.5 else robot.q_min[j]) + rng.uniform(-2, 2) * LIMIT_MARGIN
     dq = speed * robot.qd_max * rng.uniform(-1, 1, size=7)
     inv = 1.0 / robot.qd_max
-    finite, ratio, worst, at_limit = kernel.monitor(q, dq, inv, robot.q_min, robot.q_max, LIMIT_MARGIN)
+    monitor = core.JointMonitor(robot.q_min, robot.q_max, robot.qd_max, 1e9, False, LIMIT_MARGIN)
+    code = monitor.check(q, dq)
     r = np.abs(dq) * inv
-    assert finite is True
-    assert ratio == r.max()
-    assert worst == (int(np.argmax(r)) if r.max() > 0 else 0)
-    assert at_limit is bool(np.any((q <= robot.q_min + LIMIT_MARGIN) | (q >= robot.q_max - LIMIT_MARGIN)))
+    assert code == core.MONITOR_OK
+    assert monitor.ratio == r.max() == monitor.max_speed_ratio
+    assert monitor.joint == (int(np.argmax(r)) if r.max() > 0 else 0)
+    at_limit = bool(np.any((q <= robot.q_min + LIMIT_MARGIN) | (q >= robot.q_max - LIMIT_MARGIN)))
+    assert monitor.at_limit is at_limit and monitor.limit_steps == int(at_limit)
+    assert monitor.overspeed_steps == int(r.max() > 1.0)
 
 
 @pytest.mark.parametrize("which", ["q", "dq"])
 def test_monitor_non_finite_state(robot, which):
     q, dq = np.zeros(7), np.zeros(7)
     (q if which == "q" else dq)[4] = np.nan
-    finite, *_ = kernel.monitor(q, dq, 1.0 / robot.qd_max, robot.q_min, robot.q_max, LIMIT_MARGIN)
-    assert finite is False
+    monitor = core.JointMonitor(robot.q_min, robot.q_max, robot.qd_max, 5.0, False, LIMIT_MARGIN)
+    assert monitor.check(q, dq) == core.MONITOR_NON_FINITE
+    assert monitor.limit_steps == monitor.overspeed_steps == 0 and monitor.max_speed_ratio == 0.0
 
 
 # -- estimator -----------------------------------------------------------------------------
@@ -92,8 +99,14 @@ def test_monitor_non_finite_state(robot, which):
 @given(seed=seeds, alpha=st.sampled_from([0.0, 0.3, 0.85]), Ts=st.sampled_from([0.001, 0.005]))
 def test_backward_difference_equals_formula(seed, alpha, Ts):
     rng = np.random.default_rng(seed)
-    q, q_prev, dq_prev, ddq_prev = (rng.normal(size=7) for _ in range(4))
-    dq, ddq = kernel.backward_difference(q, q_prev, dq_prev, ddq_prev, 1.0 / Ts, alpha)
+    q0, q_prev, q = (rng.normal(size=7) for _ in range(3))
+    est = core.BackwardDifference(7, Ts, alpha)
+    for sample in (q0, q_prev):  # q̇₋, q̈₋ from two earlier samples
+        est.update(sample)
+    assert not est.ddq.flags.writeable  # a read-only view of the estimator's state
+    dq_prev, ddq_prev = est.dq.copy(), est.ddq.copy()
+    est.update(q)
+    dq, ddq = est.dq, est.ddq
     # the estimator's docstring: q̇ = a q̇₋ + (1 − a)(q − q₋)/Ts ; q̈ = a q̈₋ + (1 − a)(q̇ − q̇₋)/Ts
     dq_exp = alpha * dq_prev + (1 - alpha) * (q - q_prev) / Ts
     ddq_exp = alpha * ddq_prev + (1 - alpha) * (dq_exp - dq_prev) / Ts
@@ -129,7 +142,7 @@ def test_ft_wrench_equals_formula(seed, c):
     sensordata = rng.normal(size=14)
     fa, ta = int(rng.integers(0, 4)), int(rng.integers(7, 11))
     weight = rng.uniform(0.1, 2.0) * np.array([0.0, 0.0, -9.81])
-    out = kernel.ft_wrench(R.ravel().copy(), sensordata, fa, ta, weight, c)
+    out = core.ft_wrench(R.ravel().copy(), sensordata, fa, ta, weight, c)
     f_local = R.T @ weight  # site_xmat maps the site frame to the world
     expected = -np.concatenate((sensordata[fa:fa + 3], sensordata[ta:ta + 3])) \
         - np.concatenate((f_local, np.cross([0.0, 0.0, c], f_local)))
@@ -147,19 +160,26 @@ def test_read_sensors_equals_formula(enc_noise, ft_std, alpha):
     weight, bias = np.array([0.0, 0.0, -0.981]), rng.normal(size=6) * 0.01
     std = np.full(6, ft_std)
     normals = rng.normal(size=13)
-    w_filt = rng.normal(size=6)
-    prev = w_filt.copy()
-    q, w, w_true = kernel.read_sensors(qpos, n, enc_noise, res, R.ravel().copy(), sensordata, fa, ta, weight, c,
-                                       bias, std, normals, alpha, w_filt, True)
-    q_exp = res * np.rint((qpos[:n] + enc_noise * normals[:n]) / res)
+    sensor = core.SensorModel(n, enc_noise, res, weight, c, bias, std, alpha, 0, fa, ta)
     k = n if enc_noise > 0 else 0
-    w_true_exp = kernel.ft_wrench(R.ravel().copy(), sensordata, fa, ta, weight, c)
+    assert sensor.normals_per_reading == k + (6 if ft_std > 0 else 0)
+    # a first reading initialises the filter: its state is then that reading
+    first = rng.normal(size=6)
+    q1, w1, _ = sensor.read(qpos, R.ravel().copy(), first, normals)
+    prev = sensor.filter_state
+    assert np.array_equal(prev, w1) if alpha > 0 else not prev.any()
+    q, w, w_true = sensor.read(qpos, R.ravel().copy(), sensordata, normals)
+    q_exp = res * np.rint((qpos[:n] + enc_noise * normals[:n]) / res)
+    w_true_exp = core.ft_wrench(R.ravel().copy(), sensordata, fa, ta, weight, c)
     w_exp = w_true_exp + bias + std * normals[k:k + 6]
     if alpha > 0:
         w_exp = alpha * prev + (1 - alpha) * w_exp
-        assert np.allclose(w_filt, w_exp, rtol=0, atol=1e-13)  # the filter state is the reading
+        assert np.allclose(sensor.filter_state, w_exp, rtol=0, atol=1e-13)  # the filter state is the reading
     else:
-        assert np.array_equal(w_filt, prev)  # untouched without a filter
+        assert np.array_equal(sensor.filter_state, prev)  # untouched without a filter
+    sensor.reset()  # the next reading restarts the filter
+    _, w_again, _ = sensor.read(qpos, R.ravel().copy(), sensordata, normals)
+    assert np.array_equal(w_again, w_true_exp + bias + std * normals[k:k + 6])
     assert np.allclose(q, q_exp, rtol=0, atol=1e-15)
     assert np.array_equal(w_true, w_true_exp)
     assert np.allclose(w, w_exp, rtol=0, atol=1e-13)
@@ -234,7 +254,7 @@ def test_safety_divergence_and_bad_inputs(robot):
 def test_clip_finite_matches_numpy_clip(values):
     tau = np.array(values)
     tau_max = np.array([176.0, 176.0, 100.0, 100.0, 100.0, 38.0, 38.0])
-    out, finite = kernel.clip_finite(tau, tau_max)
+    out, finite = core.clip_finite(tau, tau_max)
     assert finite
     assert np.array_equal(out, np.clip(tau, -tau_max, tau_max))
 
@@ -243,5 +263,5 @@ def test_clip_finite_matches_numpy_clip(values):
 def test_clip_finite_flags_non_finite(bad):
     tau = np.zeros(7)
     tau[4] = bad
-    _, finite = kernel.clip_finite(tau, np.ones(7))
+    _, finite = core.clip_finite(tau, np.ones(7))
     assert not finite
