@@ -9,10 +9,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-import dqadmittance
 from dqadmittance._core import testbed as core
-
-ROOT = Path(__file__).resolve().parents[2]
 
 
 # -- sensor model ---------------------------------------------------------------------------
@@ -272,12 +269,14 @@ def test_guard_with_faults_equals_numpy(seed):
 
 
 def _alloc_binary() -> Path:
-    for folder in (Path(dqadmittance.__file__).parent / "_native", ROOT / "build" / "dev"):
-        path = folder / "test_alloc_testbed"
-        if path.is_file():
-            return path
-    pytest.fail("test_alloc_testbed not built: neither the package's _native/ nor build/dev/ has it "
-                "(pip install . or make core-dev builds it)")
+    """The package's _native/ first, then build/dev/ (dqadmittance.core.native_binary); a
+    missing binary fails the test (it is part of the build), never skips it."""
+    from dqadmittance.core import native_binary
+
+    try:
+        return native_binary("test_alloc_testbed")
+    except FileNotFoundError as err:
+        pytest.fail(f"{err} (pip install . or make core-dev builds it)")
 
 
 def test_cpp_testbed_kernels_allocate_nothing_per_step():
