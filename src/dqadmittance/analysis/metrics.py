@@ -49,6 +49,7 @@ __all__ = [
     "get_array",
     "has_array",
     "get_meta",
+    "require_full_rate",
     "trial_metrics",
     "metrics_frame",
     "ADDED_METRICS",
@@ -155,6 +156,25 @@ def has_array(log: Any, key: str) -> bool:
     return True
 
 
+def require_full_rate(log: Any, what: str = "metrics") -> None:
+    """Refuse a decimated stored log (``log.storage["every"] > 1``: a compact log of the
+    results store, :meth:`dqadmittance.sim.trial.TrialLog.save`): integrals and maxima over
+    it are not the trial's.  The metrics of a stored trial are in its record, computed in the
+    worker from the full-rate float64 log before it was stored.
+
+    Raises:
+        InvalidInputError: the log keeps only every k-th step (k > 1).
+    """
+    storage = None if isinstance(log, Mapping) else getattr(log, "storage", None)
+    every = storage.get("every", 1) if isinstance(storage, Mapping) else 1
+    if every != 1:
+        raise InvalidInputError(
+            f"this stored log keeps every {every}-th control step only (a compact log): its {what} would not be the "
+            "trial's; read them from the trial's record (computed from the full-rate log), or store full logs "
+            "(output.logs = 'full')"
+        )
+
+
 def get_meta(log: Any) -> dict:
     """The log's ``meta`` dict (``log["meta"]`` or ``log.meta``), ``{}`` if it has none."""
     meta = log.get("meta") if isinstance(log, Mapping) else getattr(log, "meta", None)
@@ -199,6 +219,7 @@ def trial_metrics(log: Any) -> TrialMetrics:
         InvalidInputError: a key is missing, shapes disagree, fewer than 2 samples, ``t`` not
             strictly increasing, or any value is NaN/inf.
     """
+    require_full_rate(log)
     t = _check_time(get_array(log, "t"))
     d = get_array(log, "d")
     u = get_array(log, "tau_cmd")
@@ -267,6 +288,7 @@ def added_metrics(log: Any, *, transient: float = TRANSIENT_S) -> dict[str, floa
         raise InvalidInputError(f"transient must be a number of seconds, got {transient!r}") from exc
     if not (np.isfinite(transient) and transient >= 0):
         raise InvalidInputError(f"transient must be finite and >= 0, got {transient!r}")
+    require_full_rate(log)
     t = _check_time(get_array(log, "t"))
     u = get_array(log, "tau_cmd")
     if u.ndim == 1:

@@ -31,7 +31,7 @@ import numpy as np
 import pandas as pd
 
 from ..errors import InvalidInputError
-from .metrics import CONTROL_METRICS, METRIC_LABELS, METRIC_NAMES, METRIC_UNITS, TRANSIENT_S, get_array
+from .metrics import CONTROL_METRICS, METRIC_LABELS, METRIC_NAMES, METRIC_UNITS, TRANSIENT_S, get_array, require_full_rate
 from .tables import CONTROLLER_LABELS, CONTROLLERS, Table, format_p, paper_tables, with_units, write_tables
 
 __all__ = [
@@ -306,6 +306,7 @@ def gravity_share(log: Any, model: Any = None, *, max_points: int = 2000) -> flo
         from ..sim.testbed import lwr4_model
 
         model = lwr4_model()
+    require_full_rate(log, "gravity share")
     t = get_array(log, "t")
     u = get_array(log, "tau_cmd")
     q_key = "q_true" if _has(log, "q_true") else "q"

@@ -22,13 +22,14 @@ interruption loses only the trials still running, and the next run skips every f
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import functools
 import sys
 import time
 import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -180,12 +181,47 @@ def analysis_metrics(log: Any) -> dict[str, float]:
     return campaign_metrics(log)
 
 
+def analysis_derived(request: TrialRequest, log: Any) -> dict[str, Any]:
+    """Default derived-values function, run in the worker on the full-rate float64 log before
+    it is stored: for a campaign trial, the share of the control effort that is the arm's
+    gravity (:func:`dqadmittance.analysis.report.gravity_share`, for the report's "why we
+    differ"; ``None`` where it is undefined, e.g. a diverged trial), so that the report needs
+    no log.  Other experiments: nothing."""
+    if request.experiment != "campaign" or log is None:
+        return {}
+    from ..analysis.report import gravity_share
+    from ..errors import DQAdmittanceError
+
+    try:
+        return {"gravity_share": gravity_share(log, _link_model(request.robot, request.robot_effector))}
+    except (DQAdmittanceError, ValueError, KeyError):
+        return {"gravity_share": None}
+
+
+@functools.lru_cache(maxsize=4)
+def _link_model(robot: str, effector: str | None) -> Any:
+    """The link-side model the report's gravity share reads (one per worker process)."""
+    from ..sim.robot_choice import robot_model
+
+    return robot_model(robot, effector)
+
+
+def default_log_format(request: TrialRequest) -> dict[str, Any]:
+    """How a trial's log is stored when the caller says nothing: the default
+    ``[output]`` (compact: :meth:`~.config.OutputConfig.log_format`)."""
+    from .config import OutputConfig
+
+    return OutputConfig().log_format(request.experiment)
+
+
 @dataclass(frozen=True)
 class _Job:
     request: TrialRequest
     store_root: str
     trial_fn: Callable[[TrialRequest], Any]
     metrics_fn: Callable[[Any], dict] | None
+    log_format: dict[str, Any] | None = None
+    derived_fn: Callable[[TrialRequest, Any], dict] | None = None
 
 
 def _base_record(req: TrialRequest) -> dict[str, Any]:
@@ -224,6 +260,8 @@ def execute_trial(job: _Job) -> dict[str, Any]:
             meta = dict(getattr(log, "meta", None) or {})
             meta.setdefault("stop_step", err.step)
         wall = time.perf_counter() - t0
+        # everything computed from the log is computed here, from the full-rate float64 log,
+        # before the store keeps a compact copy of it (job.log_format)
         metrics: dict[str, Any] = {}
         metrics_error = None
         if log is not None and job.metrics_fn is not None:
@@ -231,9 +269,12 @@ def execute_trial(job: _Job) -> dict[str, Any]:
                 metrics = {k: float(v) for k, v in dict(job.metrics_fn(log)).items()}
             except Exception as err:  # a diverged log has non-finite samples: no metrics
                 metrics_error = f"{type(err).__name__}: {err}"
+        derived = dict(job.derived_fn(req, log)) if job.derived_fn is not None and log is not None else {}
         record = {**base, "status": status, "reason": reason, "metrics": metrics, "metrics_error": metrics_error, "wall_s": wall,
                   "steps": meta.get("steps"), "stop_step": meta.get("stop_step"), "events": meta.get("events")}
-        return store.write_trial(req.id, log, record)
+        if derived:
+            record["derived"] = derived
+        return store.write_trial(req.id, log, record, log_format=job.log_format)
     except Exception as err:
         record = {
             **base,
@@ -244,6 +285,72 @@ def execute_trial(job: _Job) -> dict[str, Any]:
         }
         store.write_error(req.id, record)
         return record
+
+
+@dataclass(frozen=True)
+class AnalysisJob:
+    """A job that runs in the worker pool beside the trials (a figure, the snapshots):
+    ``fn(**kwargs)`` with ``fn`` a module-level function.  ``store_root``: the store it reads
+    (for executors that check their workers can see it).  Its result (any picklable value) or,
+    if it raised, ``{"error": "<type>: <message>"}``, is what :func:`run_batches` hands back."""
+
+    name: str
+    fn: Callable[..., Any]
+    kwargs: Mapping[str, Any]
+    store_root: str
+    after: tuple[tuple[str, tuple[str, ...]], ...] = ()
+    """``((store_root, trial_ids), ...)``: the trials it needs finished (records written)."""
+    wait_s: float = 0.0
+    """Set by the runner for a job queued after the last trial: how long it may wait in the
+    worker for its trials to be finished (by the other workers)."""
+
+    def ready(self) -> bool:
+        """Its trials are finished (their records exist)."""
+        return all((Path(root) / "trials" / f"{tid}.json").exists() for root, ids in self.after for tid in ids)
+
+    def _settled(self) -> bool:
+        """Its trials are finished or failed (a trial that raised never gets a record)."""
+        trials = [Path(root) / "trials" for root, _ in self.after]
+        return all((t / f"{tid}.json").exists() or (t / f"{tid}.error.json").exists()
+                   for t, (_, ids) in zip(trials, self.after) for tid in ids)
+
+    def run(self) -> Any:
+        deadline = time.monotonic() + self.wait_s
+        while not (self.ready() or (self.wait_s and self._settled())):
+            if time.monotonic() >= deadline:
+                return {"error": "its trials were not finished"}
+            time.sleep(0.05)
+        try:
+            return self.fn(**dict(self.kwargs))
+        except Exception as err:  # the main process draws it again, and says why if it fails there too
+            return {"error": f"{type(err).__name__}: {err}"}
+
+
+def execute_job(job: Any) -> Any:
+    """The pool's job function: a trial (:func:`execute_trial`) or an :class:`AnalysisJob`."""
+    if isinstance(job, AnalysisJob):
+        return job.run()
+    return execute_trial(job)
+
+
+def _job_stream(jobs: Sequence[_Job], after: Sequence[AnalysisJob], tail_wait_s: float):
+    """The trials in order, each analysis job slipped in as soon as its trials are finished;
+    those still waiting when the trials are all queued follow, allowed to wait ``tail_wait_s``
+    for the trials still running."""
+    waiting = list(after)
+
+    def ready() -> list[AnalysisJob]:
+        out = [a for a in waiting if a.ready()]
+        for a in out:
+            waiting.remove(a)
+        return out
+
+    for job in jobs:
+        yield from ready()
+        yield job
+    yield from ready()
+    for a in waiting:
+        yield dataclasses.replace(a, wait_s=tail_wait_s)
 
 
 @dataclass
@@ -301,6 +408,8 @@ def run_trials(
     metrics_fn: Callable[[Any], dict] | None = analysis_metrics,
     progress: bool = True,
     desc: str = "trials",
+    log_format: Callable[[TrialRequest], Mapping[str, Any] | None] | None = default_log_format,
+    derived_fn: Callable[[TrialRequest, Any], dict] | None = analysis_derived,
 ) -> RunSummary:
     """Run every request whose trial is not finished in ``store``; never reruns a finished one.
 
@@ -311,12 +420,19 @@ def run_trials(
         executor: default :class:`LocalPoolExecutor` over every usable core.
         metrics_fn: ``log -> {name: value}`` computed in the worker (``None``: no metrics).
         progress: show a tqdm bar on stderr (trials done / total, ETA).
+        log_format: ``request -> TrialLog.save options`` (how its log is stored; default
+            :func:`default_log_format`, the compact logs; ``None``: the log's own ``save``
+            defaults).  The metrics are computed before, from the full-rate log.
+        derived_fn: ``(request, log) -> {name: value}`` computed in the worker from the
+            full-rate log and kept in the record's ``derived`` (default
+            :func:`analysis_derived`: the campaign's gravity share).
 
     Returns:
         :class:`RunSummary`.  ``metrics.parquet``/``.csv`` are rewritten from every finished
         trial, also when the run is interrupted (KeyboardInterrupt propagates afterwards).
     """
-    return run_batches([(store, requests)], trial_fn, executor=executor, metrics_fn=metrics_fn, progress=progress, desc=desc)[0]
+    return run_batches([(store, requests)], trial_fn, executor=executor, metrics_fn=metrics_fn, progress=progress, desc=desc,
+                       log_format=log_format, derived_fn=derived_fn)[0]
 
 
 def run_batches(
@@ -327,12 +443,18 @@ def run_batches(
     metrics_fn: Callable[[Any], dict] | None = analysis_metrics,
     progress: bool = True,
     desc: str = "trials",
+    log_format: Callable[[TrialRequest], Mapping[str, Any] | None] | None = default_log_format,
+    derived_fn: Callable[[TrialRequest, Any], dict] | None = analysis_derived,
+    after: Sequence[AnalysisJob] = (),
+    analysis_results: dict[str, Any] | None = None,
 ) -> list[RunSummary]:
     """:func:`run_trials` for several stores at once, through one executor and one progress
     bar (so the wrench trials and the campaign keep every core busy).  One summary per batch.
 
     Each store must hold its run lock (:meth:`ResultsStore.open` takes it, and the caller
     releases it with ``store.close()``); a store that does not is locked for this call only.
+    ``after``: :class:`AnalysisJob` s (figures) run in the same pool, each queued as soon as
+    the trials it needs are finished; their results go to ``analysis_results[job.name]``.
     Before anything runs, every finished trial is checked (:meth:`ResultsStore.scan`: record,
     schema, log size and SHA-256); a damaged one is named on stderr, moved to
     ``trials/damaged/`` and run again."""
@@ -355,7 +477,8 @@ def run_batches(
             summary = RunSummary(total=len(requests), already_done=len(requests) - len(pending), damaged=damaged)
             summaries.append(summary)
             for r in pending:
-                jobs.append(_Job(r, str(store.root), trial_fn, metrics_fn))
+                fmt = log_format(r) if log_format is not None else None
+                jobs.append(_Job(r, str(store.root), trial_fn, metrics_fn, None if fmt is None else dict(fmt), derived_fn))
                 owner[f"{store.root}::{r.id}"] = summary
         total = sum(s.total for s in summaries)
         bar = tqdm(
@@ -368,8 +491,17 @@ def run_batches(
         )
         counts = {"ok": 0, "diverged": 0, "failed": 0}
         t0 = time.perf_counter()
+        stream: Any = jobs
+        if after:
+            # a serial executor runs the tail jobs after every trial; a pool queues them behind the
+            # trials still running, which end within a trial's time (the cap is a safety net)
+            stream = _job_stream(jobs, after, tail_wait_s=3600.0)
         try:
-            for job, record in executor.run(execute_trial, jobs):
+            for job, record in executor.run(execute_job if after else execute_trial, stream):
+                if isinstance(job, AnalysisJob):
+                    if analysis_results is not None:
+                        analysis_results[job.name] = record
+                    continue
                 summary = owner[f"{job.store_root}::{job.request.id}"]
                 summary.ran += 1
                 status = record.get("status")
@@ -482,7 +614,11 @@ __all__ = [
     "CAMPAIGN_SECTIONS",
     "Pair",
     "RunSummary",
+    "AnalysisJob",
+    "analysis_derived",
     "analysis_metrics",
+    "default_log_format",
+    "execute_job",
     "campaign_pairs",
     "campaign_requests",
     "execute_trial",

@@ -481,6 +481,35 @@ class ContactConfig:
     controllers: tuple[str, ...] = _spec(default_factory=lambda: CONTROLLERS, kind="names", choices=CONTROLLERS, doc="inner loops to run")
 
 
+LOG_KINDS = ("compact", "full")
+
+
+@dataclass(frozen=True)
+class OutputConfig:
+    """What a run stores and draws.  Not part of a results store's key: changing it never
+    reruns a finished trial (each stored log says how it was stored).  The metrics are always
+    computed from the full-rate float64 log, in the worker, before the log is stored."""
+
+    logs: str = _spec(
+        "compact", kind="str", choices=LOG_KINDS,
+        doc="trial logs as stored: compact (float32, compressed; the campaign's and a sweep's logs keep every "
+        "log_every-th step, the wrench and contact logs every step: ~0.3 MB per 75 s campaign trial) or full "
+        "(float64, every step, compressed: ~6 MB per 75 s trial)",
+    )
+    log_every: int = _spec(
+        10, kind="int", lo=1, hi=1000000,
+        doc="compact logs of the campaign and of sweeps: keep every k-th control step and the last (10: every 50 ms at Ts = 5 ms)",
+    )
+    pdf: bool = _spec(False, kind="bool", doc="figures also as PDF beside the PNG (the HTML report embeds the PNGs)")
+
+    def log_format(self, experiment: str) -> dict[str, Any]:
+        """Keyword options of :meth:`dqadmittance.sim.trial.TrialLog.save` for a trial of
+        ``experiment`` (the wrench and contact logs, which the figures plot, keep every step)."""
+        if self.logs == "full":
+            return {"precision": "float64", "every": 1, "compress": True}
+        return {"precision": "float32", "every": 1 if experiment in ("wrench", "contact") else int(self.log_every), "compress": True}
+
+
 TRAJECTORIES = ("none", "minjerk", "circle", "waypoints")
 
 #: the keys of ``[task]`` that belong to one trajectory kind (a non-default value with another kind is refused)
@@ -560,6 +589,7 @@ class ExperimentConfig:
     campaign: CampaignConfig = field(default_factory=CampaignConfig)
     contact: ContactConfig = field(default_factory=ContactConfig)
     task: TaskConfig = field(default_factory=TaskConfig)
+    output: OutputConfig = field(default_factory=OutputConfig)
 
     def to_dict(self) -> dict[str, Any]:
         """The full resolved configuration as plain JSON-able data (tuples become lists)."""
@@ -608,6 +638,7 @@ _SECTIONS: dict[str, type] = {
     "campaign": CampaignConfig,
     "contact": ContactConfig,
     "task": TaskConfig,
+    "output": OutputConfig,
 }
 
 
@@ -1039,6 +1070,7 @@ __all__ = [
     "ContactConfig",
     "ExperimentConfig",
     "GainsConfig",
+    "OutputConfig",
     "QUICK_PRESET",
     "SI_KEYS",
     "ROBOT_DEFAULTS",

@@ -13,6 +13,7 @@ A cluster engine only needs to implement ``run`` the same way.
 
 from __future__ import annotations
 
+import itertools
 import multiprocessing
 import os
 import signal
@@ -62,12 +63,60 @@ def _ignore_sigint() -> None:
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
 
 
+#: environment variables that size the thread pools of OpenBLAS, MKL, OpenMP and friends when
+#: their library is loaded (set in every worker; the libraries already loaded are told directly)
+THREAD_ENV = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "BLIS_NUM_THREADS",
+              "NUMEXPR_NUM_THREADS", "VECLIB_MAXIMUM_THREADS")
+#: the thread-count setters of the native libraries NumPy/SciPy/Pinocchio may have loaded
+#: (the wheels' OpenBLAS builds prefix theirs: ``scipy_openblas_set_num_threads[64_]``)
+_THREAD_SETTERS = ("scipy_openblas_set_num_threads64_", "scipy_openblas_set_num_threads", "openblas_set_num_threads64_",
+                   "openblas_set_num_threads", "MKL_Set_Num_Threads", "omp_set_num_threads")
+_THREAD_LIBS = ("openblas", "mkl_rt", "libmkl", "libgomp", "libiomp", "libomp", "blis")
+
+
+def pin_native_threads(n: int = 1) -> list[str]:
+    """One thread per worker for the BLAS/OpenMP libraries (threadpoolctl's job, done without
+    it): sets :data:`THREAD_ENV` for libraries loaded later, and calls the thread-count setter
+    of every such library already loaded in this process (found in ``/proc/self/maps``).  A
+    worker runs one trial on one core; an OpenBLAS pool woken by a small LAPACK call (SciPy's
+    ``expm`` in ``Admittance.__init__``) would spin on the core of another worker.  Returns
+    ``"<library>:<setter>"`` for each library it told."""
+    import ctypes
+
+    for key in THREAD_ENV:
+        os.environ[key] = str(int(n))
+    try:
+        with open("/proc/self/maps", encoding="utf-8", errors="replace") as fh:
+            paths = sorted({line.split()[-1] for line in fh if line.rstrip().endswith(".so") or ".so." in line})
+    except OSError:  # pragma: no cover - not Linux
+        return []
+    told = []
+    for path in paths:
+        name = os.path.basename(path).lower()
+        if not any(tag in name for tag in _THREAD_LIBS):
+            continue
+        try:
+            lib = ctypes.CDLL(path)  # already loaded: a handle to it, nothing is loaded anew
+        except OSError:  # pragma: no cover
+            continue
+        for setter in _THREAD_SETTERS:
+            fn = getattr(lib, setter, None)
+            if fn is not None:
+                fn.argtypes, fn.restype = [ctypes.c_int], None
+                fn(int(n))
+                told.append(f"{os.path.basename(path)}:{setter}")
+                break
+    return told
+
+
 def _init_worker(main_pid: int) -> None:
     """Worker initializer: SIGINT and SIGTERM are ignored (the main process decides), and the
     worker dies with the main process ``main_pid``
     (:mod:`.lifeline`): a watchdog thread on the main process, plus, where the worker's parent
     is a forkserver, the kernel's parent-death signal (the forkserver itself dies with the main
-    process).  A worker whose main process has died never writes a trial afterwards."""
+    process).  A worker whose main process has died never writes a trial afterwards.  The BLAS and
+    OpenMP libraries get one thread each (:func:`pin_native_threads`)."""
+    pin_native_threads(1)
     _ignore_sigint()
     if os.getppid() != main_pid:  # forked by a forkserver (single-threaded): die with it
         lifeline.set_parent_death_signal()
@@ -122,17 +171,21 @@ class LocalPoolExecutor:
     def __repr__(self) -> str:
         return f"LocalPoolExecutor(jobs={self.jobs})"
 
-    def run(self, fn: Callable[[T], R], items: Sequence[T]) -> Iterator[tuple[T, R]]:
-        items = list(items)
-        if not items:
+    def run(self, fn: Callable[[T], R], items: Iterable[T]) -> Iterator[tuple[T, R]]:
+        """``items`` may be a lazy iterable: the next item is taken only when a worker is free
+        (so an item may depend on the results of the ones before)."""
+        queue = iter(items)
+        first = next(queue, _END)
+        if first is _END:
             return
+        queue = itertools.chain([first], queue)
+        workers = min(self.jobs, len(items)) if isinstance(items, Sequence) else self.jobs
         ctx = multiprocessing.get_context(self.start_method)
         if self.start_method == "forkserver":
             ctx.set_forkserver_preload([m for m in PRELOAD if _importable(m)])
         pool = ProcessPoolExecutor(
-            max_workers=min(self.jobs, len(items)), mp_context=ctx, initializer=_init_worker, initargs=(os.getpid(),)
+            max_workers=workers, mp_context=ctx, initializer=_init_worker, initargs=(os.getpid(),)
         )
-        queue = iter(items)
         in_flight: dict[Any, T] = {}
         try:
             for item in queue:  # fill the pool, then keep it full
@@ -213,4 +266,4 @@ def make_executor(jobs: int | None = None, cluster: str | None = None) -> Execut
     return LocalPoolExecutor(jobs)
 
 
-__all__ = ["Executor", "LocalPoolExecutor", "SerialExecutor", "WorkerDiedError", "default_jobs", "make_executor"]
+__all__ = ["THREAD_ENV", "Executor", "LocalPoolExecutor", "SerialExecutor", "WorkerDiedError", "default_jobs", "make_executor", "pin_native_threads"]

@@ -529,20 +529,31 @@ class ResultsStore:
             if p.name.endswith(".json") and not p.name.endswith(".error.json") and not p.name.startswith(".")
         }
 
-    def write_trial(self, trial_id: str, log: Any, record: Mapping[str, Any]) -> dict[str, Any]:
+    def write_trial(self, trial_id: str, log: Any, record: Mapping[str, Any], *,
+                    log_format: Mapping[str, Any] | None = None) -> dict[str, Any]:
         """Store a finished trial: the log (if any) then its record (with the log's size and
-        SHA-256), each atomically."""
+        SHA-256), each atomically.  ``log_format``: keyword options of the log's ``save``
+        (:meth:`dqadmittance.sim.trial.TrialLog.save`: precision, every, compress), kept in
+        the record's ``log_format``; ``None``: the log's own defaults.  Whatever is computed
+        from the log (metrics) must be in ``record`` already: a compact log drops steps."""
         record = dict(record)
+        # options only for a log that takes them (a TrialLog; the tests' fakes save(path) only)
+        fmt = dict(log_format) if log_format and hasattr(log, "stored_arrays") else None
         if log is not None:
             written: dict[str, Any] = {}
 
             def save(tmp: Path) -> None:
-                log.save(tmp)
+                if fmt:
+                    log.save(tmp, **fmt)
+                else:
+                    log.save(tmp)
                 written["size"] = tmp.stat().st_size
                 written["sha256"] = file_digest(tmp)
 
             atomic_write(self.log_path(trial_id), save)
             record["log_file"] = self.log_path(trial_id).name
+            if fmt:
+                record["log_format"] = fmt
             record["log_size"] = written["size"]
             record["log_sha256"] = written["sha256"]
         else:
@@ -762,6 +773,12 @@ def _record_problem(trial_id: str, rec: Any) -> str | None:
             return "record field 'log_size' is not a size"
         if "log_sha256" in rec and not (isinstance(rec["log_sha256"], str) and len(rec["log_sha256"]) == 64):
             return "record field 'log_sha256' is not a SHA-256"
+        if "log_format" in rec and not isinstance(rec["log_format"], dict):
+            return "record field 'log_format' is not a table"
+    derived = rec.get("derived")
+    if derived is not None and not (isinstance(derived, dict) and all(v is None or (_is_number(v) and math.isfinite(v))
+                                                                      for v in derived.values())):
+        return "record field 'derived' is not a table of numbers"
     return None
 
 

@@ -38,6 +38,8 @@ import dataclasses
 import json
 import os
 import uuid
+import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
@@ -336,15 +338,41 @@ class TrialSpec:
         return cls(**d)
 
 
+LOG_FORMAT = 2
+"""Version of the trial-log file written by :meth:`TrialLog.save` (1: plain ``np.savez`` of
+float64 arrays and ``__meta__``, before the compact logs; 2: adds ``__format__``)."""
+_FORMAT_KEY = "__format__"
+LOG_PRECISIONS = ("float64", "float32")
+#: zlib level of a compressed log: level 1 is within 3 % of level 6's size on trial logs at half its time
+_DEFLATE_LEVEL = 1
+
+
+def _rows_kept(n: int, every: int) -> np.ndarray:
+    """Indices of the rows a log keeps when it stores every ``every``-th step: 0, k, 2k, ...
+    and always the last row (where a diverged trial stopped)."""
+    idx = np.arange(0, n, every)
+    if n and idx[-1] != n - 1:
+        idx = np.append(idx, n - 1)
+    return idx
+
+
 class TrialLog:
     """Per-step arrays of one trial (``LOG_FIELDS`` + ``diag_<key>``) and its ``meta`` dict.
 
     Arrays are attributes (``log.q``, ``log.diag_cond_M``) and items (``log["d"]``).
+
+    ``storage`` says how the arrays were stored (``None`` for a log made in memory by a
+    trial): ``{"format", "precision", "every", "steps", "rows", "compressed"}``; a log
+    loaded from a file with ``every > 1`` holds every ``every``-th control step (and the last)
+    of a trial of ``steps`` steps — enough for figures, not for metrics (which are computed
+    from the full-rate float64 log before it is stored: :mod:`dqadmittance.analysis.metrics`
+    refuses a decimated log).
     """
 
-    def __init__(self, arrays: dict[str, np.ndarray], meta: dict):
+    def __init__(self, arrays: dict[str, np.ndarray], meta: dict, storage: dict | None = None):
         object.__setattr__(self, "arrays", dict(arrays))
         object.__setattr__(self, "meta", dict(meta))
+        object.__setattr__(self, "storage", None if storage is None else dict(storage))
 
     def __getattr__(self, name: str):
         arrays = self.__dict__.get("arrays", {})
@@ -365,6 +393,11 @@ class TrialLog:
     def fields(self) -> list[str]:
         return list(self.arrays)
 
+    @property
+    def full_rate(self) -> bool:
+        """Whether the log holds every control step (not a decimated stored log)."""
+        return self.storage is None or int(self.storage.get("every", 1)) == 1
+
     def equals(self, other: "TrialLog") -> bool:
         """Bit-identical arrays (NaN == NaN) and equal meta."""
         if self.arrays.keys() != other.arrays.keys() or self.meta != other.meta:
@@ -374,16 +407,59 @@ class TrialLog:
             for a, b in ((self.arrays[k], other.arrays[k]) for k in self.arrays)
         )
 
-    def save(self, path) -> Path:
-        """Write one ``.npz`` atomically (temp file in the same folder + ``os.replace``)."""
+    def stored_arrays(self, *, precision: str = "float64", every: int = 1) -> dict[str, np.ndarray]:
+        """The arrays as :meth:`save` stores them: every ``every``-th row (and the last), the
+        float64 arrays other than ``t`` cast to ``precision`` (``t`` stays float64; boolean and
+        integer arrays are kept as they are)."""
+        if precision not in LOG_PRECISIONS:
+            raise InvalidInputError(f"log precision must be one of {LOG_PRECISIONS}, got {precision!r}")
+        every = integer(every, "every", lo=1)
+        n = len(self) if "t" in self.arrays else 0
+        idx = None if every == 1 else _rows_kept(n, every)
+        out = {}
+        for k, a in self.arrays.items():
+            a = np.asarray(a)
+            if idx is not None and a.ndim >= 1 and a.shape[0] == n:
+                a = a[idx]
+            if k != "t" and precision != "float64" and a.dtype == np.float64:
+                a = a.astype(precision)
+            out[k] = a
+        return out
+
+    def save(self, path, *, precision: str = "float64", every: int = 1, compress: bool = True) -> Path:
+        """Write one ``.npz`` atomically (temp file in the same folder + ``os.replace``).
+
+        Args:
+            precision: ``"float64"`` (exact, the default) or ``"float32"`` (the float64 arrays
+                but ``t``; about 7 significant digits, enough for figures).
+            every: keep every ``every``-th control step and the last (1: all; the metrics must
+                be computed before: see the class doc).
+            compress: deflate the archive members (zlib level 1; ``np.load`` reads it as any
+                ``.npz``).
+
+        The file holds the arrays, ``__meta__`` (JSON) and ``__format__`` (JSON: this log
+        format's version, precision, every, steps, rows, compressed); :meth:`load` reads it and
+        the files of format 1 (no ``__format__``).
+        """
         path = Path(path)
         if path.suffix != ".npz":
             path = path.with_name(path.name + ".npz")
+        arrays = self.stored_arrays(precision=precision, every=every)
+        fmt = {
+            "format": LOG_FORMAT,
+            "precision": precision,
+            "every": int(every),
+            "steps": len(self) if "t" in self.arrays else 0,
+            "rows": int(arrays["t"].shape[0]) if "t" in arrays else 0,
+            "compressed": bool(compress),
+        }
+        members = {**arrays, _META_KEY: np.array(json.dumps(self.meta, sort_keys=True)),
+                   _FORMAT_KEY: np.array(json.dumps(fmt, sort_keys=True))}
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
         try:
             with open(tmp, "xb") as fh:
-                np.savez(fh, **self.arrays, **{_META_KEY: np.array(json.dumps(self.meta, sort_keys=True))})
+                _write_npz(fh, members, compress)
                 fh.flush()
                 os.fsync(fh.fileno())
             os.replace(tmp, path)
@@ -395,14 +471,39 @@ class TrialLog:
 
     @classmethod
     def load(cls, path) -> "TrialLog":
+        """Read a log written by :meth:`save` (any format up to :data:`LOG_FORMAT`; a file of a
+        newer format is refused with :class:`~dqadmittance.errors.InvalidInputError`)."""
         path = Path(path)
         try:
             with np.load(path, allow_pickle=False) as z:
-                arrays = {k: z[k] for k in z.files if k != _META_KEY}
-                meta = json.loads(str(z[_META_KEY])) if _META_KEY in z.files else {}
-        except (OSError, ValueError, KeyError) as err:
+                names = set(z.files)
+                fmt = json.loads(str(z[_FORMAT_KEY])) if _FORMAT_KEY in names else None
+                if fmt is not None and (not isinstance(fmt, dict) or not isinstance(fmt.get("format"), int)):
+                    raise ValueError(f"its {_FORMAT_KEY} is not a format description")
+                if fmt is not None and fmt["format"] > LOG_FORMAT:
+                    raise InvalidInputError(
+                        f"cannot read trial log {path}: it is of log format {fmt['format']}, written by a newer "
+                        f"dqadmittance (this one reads formats 1 to {LOG_FORMAT}); upgrade to read it"
+                    )
+                arrays = {k: z[k] for k in z.files if k not in (_META_KEY, _FORMAT_KEY)}
+                meta = json.loads(str(z[_META_KEY])) if _META_KEY in names else {}
+        except InvalidInputError:
+            raise
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, zlib.error) as err:
             raise InvalidInputError(f"cannot read trial log {path}: {err}") from None
-        return cls(arrays, meta)
+        if fmt is None:  # format 1: every step, float64, uncompressed
+            n = int(arrays["t"].shape[0]) if "t" in arrays else 0
+            fmt = {"format": 1, "precision": "float64", "every": 1, "steps": n, "rows": n, "compressed": False}
+        return cls(arrays, meta, storage=fmt)
+
+
+def _write_npz(fh, members: dict[str, np.ndarray], compress: bool) -> None:
+    """``np.savez`` / ``np.savez_compressed`` into an open file, deflating at :data:`_DEFLATE_LEVEL`."""
+    mode = zipfile.ZIP_DEFLATED if compress else zipfile.ZIP_STORED
+    with zipfile.ZipFile(fh, "w", compression=mode, compresslevel=_DEFLATE_LEVEL if compress else None, allowZip64=True) as zf:
+        for name, value in members.items():
+            with zf.open(name + ".npy", "w", force_zip64=True) as member:
+                np.lib.format.write_array(member, np.asanyarray(value), allow_pickle=False)
 
 
 @functools.lru_cache(maxsize=1)
@@ -833,4 +934,4 @@ def run_trial(
     return log
 
 
-__all__ = ["CONTROLLER_NAMES", "LOG_FIELDS", "Q_PAPER", "TrialLog", "TrialSpec", "make_plant", "run_trial"]
+__all__ = ["CONTROLLER_NAMES", "LOG_FIELDS", "LOG_FORMAT", "LOG_PRECISIONS", "Q_PAPER", "TrialLog", "TrialSpec", "make_plant", "run_trial"]
