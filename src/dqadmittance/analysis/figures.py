@@ -1,4 +1,5 @@
-"""Figures 5-10 of Section 5 (matplotlib, Agg backend; each written as PNG and PDF).
+"""Figures 5-10 of Section 5 (matplotlib, Agg backend; each written as PNG, and as PDF too
+inside ``with figure_formats(pdf=True)`` — the reproduction's ``output.pdf``).
 
 * :func:`fig5_wrench` — external wrench ``wrench_eff`` over time, per controller.
 * :func:`fig6_log_coefficients` — coefficients of ``2 log x``, ``2 log x_c``, ``2 log x_d``
@@ -12,11 +13,12 @@
 
 Logs are passed as ``{controller name: log}`` (a mapping or an object with the attributes of
 ``docs/INTERFACES.md``).  Every function takes an output directory and returns the written
-paths ``[png, pdf, ...]``.
+paths ``[png, (pdf,) ...]``.
 """
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -41,6 +43,7 @@ from .metrics import (  # noqa: E402
 __all__ = [
     "COLORS",
     "save_figure",
+    "figure_formats",
     "log_coefficients",
     "fig5_wrench",
     "fig6_log_coefficients",
@@ -57,8 +60,21 @@ __all__ = [
 CONTROLLER_ORDER = ("tidfl", "tpid", "tac")
 LABELS = {"tidfl": "TIDFL", "tpid": "TPID", "tac": "TAC"}
 COLORS = {"tidfl": "tab:red", "tpid": "tab:blue", "tac": "tab:green"}
-FORMATS = ("png", "pdf")
+FORMATS = ("png",)
+"""The formats :func:`save_figure` writes by default (see :func:`figure_formats`)."""
 DPI = 150
+
+
+@contextlib.contextmanager
+def figure_formats(pdf: bool):
+    """Within the block, :func:`save_figure` writes PNG and (``pdf``) PDF by default."""
+    global FORMATS
+    saved = FORMATS
+    FORMATS = ("png", "pdf") if pdf else ("png",)
+    try:
+        yield FORMATS
+    finally:
+        FORMATS = saved
 
 
 def _label(name: str) -> str:
@@ -76,8 +92,10 @@ def _ordered(logs: Mapping[str, Any]) -> list[tuple[str, Any]]:
     return [(k, logs[k]) for k in keys]
 
 
-def save_figure(fig, out_dir: str | Path, stem: str, formats: Sequence[str] = FORMATS) -> list[Path]:
-    """Save ``fig`` as ``out_dir/stem.<fmt>`` for every format, close it, return the paths."""
+def save_figure(fig, out_dir: str | Path, stem: str, formats: Sequence[str] | None = None) -> list[Path]:
+    """Save ``fig`` as ``out_dir/stem.<fmt>`` for every format (default :data:`FORMATS`), close
+    it, return the paths."""
+    formats = FORMATS if formats is None else formats
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = []

@@ -436,7 +436,7 @@ def run_trials(
 
 
 def run_batches(
-    batches: Sequence[tuple[ResultsStore, Sequence[TrialRequest]]],
+    batches: Sequence[tuple],
     trial_fn: Callable[[TrialRequest], Any] = simulate,
     *,
     executor: Executor | None = None,
@@ -450,6 +450,8 @@ def run_batches(
 ) -> list[RunSummary]:
     """:func:`run_trials` for several stores at once, through one executor and one progress
     bar (so the wrench trials and the campaign keep every core busy).  One summary per batch.
+    A batch is ``(store, requests)`` or ``(store, requests, trial_fn, metrics_fn)`` (its own
+    trial and metrics functions, e.g. the contact experiment's).
 
     Each store must hold its run lock (:meth:`ResultsStore.open` takes it, and the caller
     releases it with ``store.close()``); a store that does not is locked for this call only.
@@ -465,7 +467,9 @@ def run_batches(
         summaries: list[RunSummary] = []
         jobs: list[_Job] = []
         owner: dict[str, RunSummary] = {}
-        for store, requests in batches:
+        for batch in batches:
+            store, requests = batch[0], batch[1]
+            b_trial_fn, b_metrics_fn = (batch[2], batch[3]) if len(batch) > 2 else (trial_fn, metrics_fn)
             ids = [r.id for r in requests]
             if len(set(ids)) != len(ids):
                 raise ConfigError("trial ids are not unique")  # internal invariant of the trial builders
@@ -478,7 +482,7 @@ def run_batches(
             summaries.append(summary)
             for r in pending:
                 fmt = log_format(r) if log_format is not None else None
-                jobs.append(_Job(r, str(store.root), trial_fn, metrics_fn, None if fmt is None else dict(fmt), derived_fn))
+                jobs.append(_Job(r, str(store.root), b_trial_fn, b_metrics_fn, None if fmt is None else dict(fmt), derived_fn))
                 owner[f"{store.root}::{r.id}"] = summary
         total = sum(s.total for s in summaries)
         bar = tqdm(
@@ -521,8 +525,8 @@ def run_batches(
             for s in summaries:
                 s.wall_s = wall
             bar.close()
-            for store, _ in batches:
-                store.write_metrics()
+            for batch in batches:
+                batch[0].write_metrics()
     return summaries
 
 

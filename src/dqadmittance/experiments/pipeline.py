@@ -19,7 +19,7 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 from ..errors import ConfigError, DQAdmittanceError
 from .campaign import (
@@ -76,9 +76,17 @@ def run_experiments(
     executor: Executor | None = None,
     metrics_fn: Callable[[Any], dict] | None = analysis_metrics,
     progress: bool = True,
+    contact: bool = False,
+    jobs_after: Callable[[dict[str, tuple[str, list[str]]]], Sequence[Any]] | None = None,
+    analysis_results: dict[str, Any] | None = None,
 ) -> dict[str, tuple[ResultsStore, RunSummary]]:
-    """Run (or resume) the wrench experiment into ``out/wrench`` and the campaign into
-    ``out/campaign``, all trials through one executor (so the cores stay busy)."""
+    """Run (or resume) the wrench experiment into ``out/wrench``, the campaign into
+    ``out/campaign`` and (``contact``) the contact experiment into ``out/contact``, all trials
+    through one executor (so the cores stay busy).  Each log is stored as ``cfg.output`` says,
+    after its metrics were computed from the full-rate log.  ``jobs_after(stores)`` (``stores``:
+    ``{name: (root, trial ids)}``) gives analysis jobs (:class:`~.campaign.AnalysisJob`, the
+    figures) to run in the same pool as soon as their trials are finished; their results go to
+    ``analysis_results``."""
     out = Path(out)
     batches = []
     with contextlib.ExitStack() as stack:  # each store is locked from its opening to the end of the run
@@ -90,15 +98,25 @@ def run_experiments(
             batches.append(
                 ("campaign", stack.enter_context(open_campaign_store(cfg, out / CAMPAIGN_DIR, pairs)), campaign_requests(cfg, pairs))
             )
+        if contact:
+            from .contact import check_plant_for_contact, contact_metrics_of_log, contact_requests, contact_trial, open_contact_store
+
+            check_plant_for_contact(cfg)
+            batches.append(("contact", stack.enter_context(open_contact_store(cfg, out / CONTACT_DIR)), contact_requests(cfg),
+                            contact_trial, contact_metrics_of_log))
+        after = list(jobs_after({b[0]: (str(b[1].root), [r.id for r in b[2]]) for b in batches})) if jobs_after else []
         summaries = run_batches(
-            [(store, reqs) for _, store, reqs in batches],
+            [b[1:] for b in batches],
             trial_fn,
             executor=executor,
             metrics_fn=metrics_fn,
             progress=progress,
             desc="trials",
+            log_format=lambda r: cfg.output.log_format(r.experiment),
+            after=after,
+            analysis_results=analysis_results,
         )
-    return {name: (store, s) for (name, store, _), s in zip(batches, summaries)}
+    return {b[0]: (b[1], s) for b, s in zip(batches, summaries)}
 
 
 # --------------------------------------------------------------------------------------------
@@ -184,6 +202,8 @@ def analyse(
     *,
     extra_notes: Sequence[str] = (),
     log_loader: Callable[[Path], Any] | None = None,
+    prerendered: Mapping[str, Any] | None = None,
+    pdf: bool | None = None,
 ) -> Path:
     """Tables, figures and the HTML report from a reproduction directory (or a single store).
 
@@ -191,6 +211,12 @@ def analyse(
     their reasons and tests them on the same pairs (Cochran's Q, exact McNemar).  The paper's
     tables and the paired analysis use the *complete pairs* (every controller finished "ok");
     the pairs excluded, and why, are listed.  Trials that raised ("error") count as not finished.
+
+    ``prerendered``: results of the figure jobs the run drew in its worker pool
+    (:mod:`.figure_jobs`), used where they were drawn from the same inputs; every other figure
+    is drawn here.  ``pdf``: figures also as PDF (default: the stored ``output.pdf``, false).
+    Nothing here reloads a campaign log when the records carry what the report needs (the
+    metrics and the gravity share, computed in the workers from the full-rate logs).
 
     Returns:
         The path of ``report.html`` (in ``report_dir``, default ``results/report``).
@@ -207,9 +233,13 @@ def analyse(
     manifests = {name: s.manifest() for name, s in stores.items()}
     config = (manifests.get("campaign") or manifests.get("wrench"))["config"]
     notes += _config_notes(config)
+    if pdf is None:
+        pdf = bool((config.get("output") or {}).get("pdf", False))
+    prerendered = dict(prerendered or {})
 
     # the wrench experiment: logs for Figs. 5-8
     wrench_logs: dict[str, Any] = {}
+    wrench_used: list[dict[str, Any]] = []
     if "wrench" in stores:
         ws = stores["wrench"]
         records, damaged = _sound_records(ws, "Wrench experiment", notes)
@@ -221,6 +251,7 @@ def analyse(
                     damaged.append(rec["id"])
                     _damaged_note(notes, "Wrench experiment", rec["id"], f"its log cannot be read: {type(err).__name__}: {err}")
                     continue
+                wrench_used.append(rec)
             if rec.get("status") != "ok":
                 notes.append(f"Wrench experiment, {rec['controller']}: {rec.get('status')} — {rec.get('reason')} (its partial log is plotted).")
         missing = sorted(set(manifests["wrench"].get("trial_ids", [])) - {r["id"] for r in records} - set(damaged))
@@ -237,9 +268,11 @@ def analyse(
     sections: list[Any] = []
     comparison = None
     metrics_df = None
+    derived: dict[str, Any] = {}
     if "campaign" in stores:
         cs = stores["campaign"]
         records, damaged = _sound_records(cs, "Campaign", notes)
+        derived = {rec["id"]: rec.get("derived") or {} for rec in records}
         df = cs.write_metrics(records)
         expected = manifests["campaign"].get("trial_ids", [])
         not_done = sorted(set(expected) - {r["id"] for r in records} - set(damaged))
@@ -271,25 +304,48 @@ def analyse(
         else:
             notes.append("Campaign: no finished trials.")
 
+    from . import figure_jobs as fj
+
     figure_paths: list[Path] = []
     figure_info: dict[str, dict[str, Any]] = {}
-    try:
-        figure_paths += figs.all_figures(wrench_logs or None, metrics_df if metrics_df is not None and len(metrics_df) else None, fig_dir)
+    drawn_here: list[str] = []
+    with figs.figure_formats(pdf):
+        try:
+            if wrench_logs:
+                digest = fj.records_digest(wrench_used)
+                for part in fj.WRENCH_PARTS:
+                    res = fj.usable(prerendered.get(part), digest, pdf)
+                    if res is None:
+                        res = fj.draw_wrench_part(wrench_logs, fig_dir, part)
+                        drawn_here.append(part)
+                    figure_paths += [Path(p) for p in res["paths"]]
+                    figure_info.update(res["info"])
+            if metrics_df is not None and len(metrics_df):
+                res = fj.usable(prerendered.get("boxplots"), fj.frame_digest(metrics_df), pdf)
+                if res is None:
+                    res = {"paths": fj.draw_boxplots(metrics_df, fig_dir)}
+                    drawn_here.append("boxplots")
+                figure_paths += [Path(p) for p in res["paths"]]
+        except DQAdmittanceError as err:
+            notes.append(f"Some figures could not be drawn: {err}.")
+    res = fj.usable(prerendered.get("snapshots"), fj.records_digest(wrench_used), False) if wrench_logs else None
+    if res is not None:
+        figure_paths += [Path(p) for p in res["paths"]]
+        figure_info.update(res["info"])
+        notes += list(res["notes"])
+    else:
+        figure_paths += _snapshots(wrench_logs, fig_dir, notes, config, figure_info)
         if wrench_logs:
-            floor = figs.error_norm_floor(wrench_logs)
-            if floor is not None:
-                figure_info[str(fig_dir / "fig7_error_norm.png")] = {"floor": floor}
-    except DQAdmittanceError as err:
-        notes.append(f"Some figures could not be drawn: {err}.")
-    figure_paths += _snapshots(wrench_logs, fig_dir, notes, config, figure_info)
+            drawn_here.append("snapshots")
 
     contact_dir = results / CONTACT_DIR
     if (contact_dir / "manifest.json").exists():
-        sections.append(_contact_section(contact_dir, report_dir, notes))
+        sections.append(_contact_section(contact_dir, report_dir, notes, prerendered.get("contact"), pdf))
 
     why = None
     if comparison is not None:
-        gravity = _gravity_shares(stores["campaign"], metrics_df, log_loader, notes, _robot_of(manifests)) if metrics_df is not None else None
+        gravity = (_gravity_shares(stores["campaign"], metrics_df, log_loader, notes, _robot_of(manifests), derived)
+                   if metrics_df is not None else None)
         why = rep.why_we_differ(comparison, result.sample_size, metrics_df, gravity=gravity, table1_ours=result.table1_ours)
 
     provenance = []
@@ -318,15 +374,24 @@ def analyse(
     )
 
 
-def _contact_section(contact_dir: Path, report_dir: Path, notes: list[str]) -> Any:
+def _contact_section(contact_dir: Path, report_dir: Path, notes: list[str], prerendered: Any = None, pdf: bool = False) -> Any:
     """The contact experiment (an addition): its own page ``report_dir/contact/report.html``
     (figures of force vs time and peak force vs stiffness) and a section of the main report
     with the per-controller outcomes and the metrics table."""
     from ..analysis import contact as con
     from ..analysis.report import ReportSection
 
+    from . import figure_jobs as fj
+
     try:
-        page = con.write_contact_report(contact_dir, report_dir / CONTACT_DIR)
+        done = fj.usable(prerendered, fj.records_digest(ResultsStore.existing(contact_dir).scan()[0]), pdf)
+        if done is not None:
+            page = Path(done["paths"][0])
+        else:
+            from ..analysis.figures import figure_formats
+
+            with figure_formats(pdf):
+                page = con.write_contact_report(contact_dir, report_dir / CONTACT_DIR)
         _, df, _, contact_notes = con.load_contact(contact_dir)
     except (DQAdmittanceError, OSError, ValueError, KeyError) as err:
         notes.append(f"Contact experiment not reported: {type(err).__name__}: {err}.")
@@ -399,10 +464,11 @@ def _facts(manifests: dict[str, Any], analysis: Any) -> dict[str, Any]:
 
 
 def _gravity_shares(cs: ResultsStore, metrics_df: Any, log_loader: Callable[[Path], Any] | None, notes: list[str],
-                    robot: tuple[str, str | None] = ("lwr4", None)) -> Any:
+                    robot: tuple[str, str | None] = ("lwr4", None), derived: Mapping[str, Any] | None = None) -> Any:
     """Per complete-pair trial, the share of the control effort that is gravity
-    (:func:`dqadmittance.analysis.report.gravity_share`), from the stored logs; ``None`` (with
-    a note) if no log can be read."""
+    (:func:`dqadmittance.analysis.report.gravity_share`): the value the worker computed from
+    the full-rate log (the record's ``derived``), else (a store made before) from the stored
+    full-rate log; ``None`` (with a note) if neither is there."""
     import pandas as pd
 
     from ..analysis.report import gravity_share
@@ -410,10 +476,17 @@ def _gravity_shares(cs: ResultsStore, metrics_df: Any, log_loader: Callable[[Pat
 
     if metrics_df is None or not len(metrics_df) or "id" not in metrics_df.columns:
         return None
-    model = robot_model(*robot)  # link side, as the report's gravity share reads it
+    derived = derived or {}
+    model = None
     rows, failed = [], 0
     for r in metrics_df.itertuples():
+        known = (derived.get(r.id) or {}).get("gravity_share")
+        if known is not None:
+            rows.append({"controller": r.controller, "pair": r.pair, "gravity_share": float(known)})
+            continue
         try:
+            if model is None:
+                model = robot_model(*robot)  # link side, as the report's gravity share reads it
             rows.append({"controller": r.controller, "pair": r.pair, "gravity_share": gravity_share(cs.load_log(r.id, log_loader), model)})
         except (DQAdmittanceError, OSError, ValueError, KeyError):
             failed += 1
@@ -468,6 +541,17 @@ def _with_added_metrics(cs: ResultsStore, df: Any, log_loader: Callable[[Path], 
     return df
 
 
+def _error_rows(df: Any, errors: Sequence[dict]) -> Any:
+    """The metrics frame plus one row of status "error" per trial that raised (not finished)."""
+    import pandas as pd
+
+    rows = [{"id": e.get("id"), "controller": e.get("controller"), "pair": e.get("pair"), "status": "error",
+             "reason": e.get("reason") or ""} for e in errors if e.get("pair") is not None and e.get("controller")]
+    done = set(zip(df["controller"], df["pair"]))
+    rows = [r for r in rows if (r["controller"], r["pair"]) not in done]
+    return pd.concat([df, pd.DataFrame(rows)], ignore_index=True) if rows else df
+
+
 def _campaign_statistics(df: Any, errors: Sequence[dict], notes: list[str]) -> Any:
     """Failures, complete pairs, the paper's tables and the paired additions
     (:func:`dqadmittance.analysis.tables.campaign_analysis`); trials that raised enter as
@@ -476,11 +560,7 @@ def _campaign_statistics(df: Any, errors: Sequence[dict], notes: list[str]) -> A
 
     from ..analysis import tables as tabs
 
-    rows = [{"id": e.get("id"), "controller": e.get("controller"), "pair": e.get("pair"), "status": "error",
-             "reason": e.get("reason") or ""} for e in errors if e.get("pair") is not None and e.get("controller")]
-    done = set(zip(df["controller"], df["pair"]))
-    rows = [r for r in rows if (r["controller"], r["pair"]) not in done]
-    full = pd.concat([df, pd.DataFrame(rows)], ignore_index=True) if rows else df
+    full = _error_rows(df, errors)
     try:
         analysis = tabs.campaign_analysis(full)
     except DQAdmittanceError as err:
@@ -519,17 +599,21 @@ def _snapshots(wrench_logs: dict[str, Any], fig_dir: Path, notes: list[str], con
         (min(t_off + 2.0, (n - 1) * Ts), "2 s after the removal"),
         ((n - 1) * Ts, "end"),
     ]
+    import numpy as np
+
+    times = np.asarray(log.t, dtype=float)  # the rows' times (a compact log may keep every k-th step)
     events: dict[int, str] = {}
     for t, event in moments:
-        k = min(max(int(round(t / Ts)), 0), n - 1)
+        k = int(np.argmin(np.abs(times - t))) if n else 0
         events.setdefault(k, event)
     paths = []
     try:
         for k in sorted(events):
-            path = snapshot_log(log, fig_dir / f"fig4_snapshot_{name}_t{k * Ts:06.2f}s.png", step=k)
+            t_k = float(times[k]) if n else 0.0
+            path = snapshot_log(log, fig_dir / f"fig4_snapshot_{name}_t{t_k:06.2f}s.png", step=k)
             paths.append(path)
             if info is not None:
-                info[str(path)] = {"t": k * Ts, "event": events[k]}
+                info[str(path)] = {"t": t_k, "event": events[k]}
     except Exception as err:  # rendering is optional (needs an OpenGL back-end such as OSMesa)
         notes.append(f"Testbed snapshots (Fig. 4) not rendered: {type(err).__name__}: {err}.")
     return paths
@@ -562,13 +646,21 @@ def reproduce(
     out = Path(out)
     executor = make_executor(jobs) if executor is None else executor
     t0 = time.perf_counter()
-    results = run_experiments(cfg, out, trial_fn=trial_fn, executor=executor, metrics_fn=metrics_fn, progress=progress)
     if contact is None:
         contact = trial_fn is simulate
-    if contact and cfg.sim.plant == "mujoco":
-        from .contact import run_contact
+    contact = bool(contact and cfg.sim.plant == "mujoco")
+    drawn: dict[str, Any] = {}
+    jobs_after = None
+    if report:
+        from .figure_jobs import reproduction_jobs
 
-        results["contact"] = run_contact(cfg, out / CONTACT_DIR, executor=executor, progress=progress)
+        config = cfg.to_dict()
+
+        def jobs_after(stores):  # the figures, drawn in the pool as soon as their trials are finished
+            return reproduction_jobs(out, out / REPORT_DIR, stores, config, cfg.output.pdf)
+
+    results = run_experiments(cfg, out, trial_fn=trial_fn, executor=executor, metrics_fn=metrics_fn, progress=progress,
+                              contact=contact, jobs_after=jobs_after, analysis_results=drawn)
     run_wall = time.perf_counter() - t0
     summaries = {name: s for name, (_, s) in results.items()}
     ran = sum(s.ran for s in summaries.values())
@@ -590,7 +682,7 @@ def reproduce(
     report_path = None
     if report:
         t1 = time.perf_counter()
-        report_path = analyse(out, out / REPORT_DIR, extra_notes=notes)
+        report_path = analyse(out, out / REPORT_DIR, extra_notes=notes, prerendered=drawn, pdf=cfg.output.pdf)
         timing["analysis_wall_s"] = time.perf_counter() - t1
     timing["total_wall_s"] = time.perf_counter() - t0
     atomic_write_json(out / "timing.json", timing)

@@ -155,8 +155,9 @@ def snapshot_log(log, path, step: int = -1, width: int = DEFAULT_WIDTH, height: 
     payload = None if spec.get("payload") is None else Payload(**spec["payload"])
     plant = MujocoPlant(TestbedConfig(**spec["testbed"]), Ts=spec["Ts"], payload=payload, robot=_plant_robot(spec))
     k = int(step) % len(log)
-    plant.reset(np.asarray(log.q_true[k]))
-    plant._steps = k  # so the payload shows as at that time
+    plant.reset(np.asarray(log.q_true[k], dtype=float))
+    # the control step of row k (a compact stored log keeps every few steps), so that the payload shows as at that time
+    plant._steps = int(round(float(log.t[k]) / spec["Ts"])) if "t" in log.arrays else k
     plant._sync_payload()
     return snapshot(plant, path, width, height)
 

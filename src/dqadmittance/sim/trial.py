@@ -343,6 +343,9 @@ LOG_FORMAT = 2
 float64 arrays and ``__meta__``, before the compact logs; 2: adds ``__format__``)."""
 _FORMAT_KEY = "__format__"
 LOG_PRECISIONS = ("float64", "float32")
+#: arrays a float32 log keeps in float64: the times, and the poses (unit dual quaternions,
+#: which dqrobotics' log refuses once rounded to float32: not unit to its tolerance)
+_KEPT_FLOAT64 = ("t", "x", "x_c", "x_d")
 #: zlib level of a compressed log: level 1 is within 3 % of level 6's size on trial logs at half its time
 _DEFLATE_LEVEL = 1
 
@@ -409,8 +412,9 @@ class TrialLog:
 
     def stored_arrays(self, *, precision: str = "float64", every: int = 1) -> dict[str, np.ndarray]:
         """The arrays as :meth:`save` stores them: every ``every``-th row (and the last), the
-        float64 arrays other than ``t`` cast to ``precision`` (``t`` stays float64; boolean and
-        integer arrays are kept as they are)."""
+        float64 arrays cast to ``precision`` but the times and the poses (``t``, ``x``, ``x_c``,
+        ``x_d`` stay float64: a pose rounded to float32 is no longer a unit dual quaternion for
+        dqrobotics); boolean and integer arrays are kept as they are."""
         if precision not in LOG_PRECISIONS:
             raise InvalidInputError(f"log precision must be one of {LOG_PRECISIONS}, got {precision!r}")
         every = integer(every, "every", lo=1)
@@ -421,7 +425,7 @@ class TrialLog:
             a = np.asarray(a)
             if idx is not None and a.ndim >= 1 and a.shape[0] == n:
                 a = a[idx]
-            if k != "t" and precision != "float64" and a.dtype == np.float64:
+            if k not in _KEPT_FLOAT64 and precision != "float64" and a.dtype == np.float64:
                 a = a.astype(precision)
             out[k] = a
         return out
@@ -431,7 +435,7 @@ class TrialLog:
 
         Args:
             precision: ``"float64"`` (exact, the default) or ``"float32"`` (the float64 arrays
-                but ``t``; about 7 significant digits, enough for figures).
+                but the times and poses; about 7 significant digits, enough for figures).
             every: keep every ``every``-th control step and the last (1: all; the metrics must
                 be computed before: see the class doc).
             compress: deflate the archive members (zlib level 1; ``np.load`` reads it as any
