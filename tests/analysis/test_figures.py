@@ -69,17 +69,28 @@ def test_log_coefficients_are_two_log(logs):
 
 
 def test_fig5_to_fig8(tmp_path, logs):
-    _check(F.fig5_wrench(logs, tmp_path), 2)
-    _check(F.fig6_log_coefficients(logs, tmp_path), 6)  # one figure per controller
-    _check(F.fig7_error_norm(logs, tmp_path), 2)
-    _check(F.fig8_conditioning(logs, tmp_path), 2)
+    _check(F.fig5_wrench(logs, tmp_path), 1)
+    _check(F.fig6_log_coefficients(logs, tmp_path), 3)  # one figure per controller
+    _check(F.fig7_error_norm(logs, tmp_path), 1)
+    _check(F.fig8_conditioning(logs, tmp_path), 1)
+
+
+def test_png_only_by_default_pdf_on_request(tmp_path, logs):
+    assert F.FORMATS == ("png",)
+    _check(F.fig7_error_norm(logs, tmp_path / "png"), 1)
+    assert not list((tmp_path / "png").glob("*.pdf"))
+    with F.figure_formats(pdf=True):
+        _check(F.fig7_error_norm(logs, tmp_path / "both"), 2)
+        _check(F.fig6_log_coefficients(logs, tmp_path / "both"), 6)
+    assert F.FORMATS == ("png",)  # restored after the block
+    assert [p.suffix for p in F.save_figure(F.plt.figure(), tmp_path / "x", "s", formats=("pdf",))] == [".pdf"]
 
 
 def test_figures_accept_attribute_logs(tmp_path, logs):
     from types import SimpleNamespace
 
     obj = {c: SimpleNamespace(**v) for c, v in logs.items()}
-    _check(F.fig7_error_norm(obj, tmp_path), 2)
+    _check(F.fig7_error_norm(obj, tmp_path), 1)
 
 
 def test_fig8_needs_conditioning(tmp_path, logs):
@@ -94,8 +105,8 @@ def test_boxplots(tmp_path):
         [{"controller": c, "pair": k, **{m: abs(rng.normal(1 + i, 0.2)) for m in METRIC_NAMES}}
          for i, c in enumerate(["tidfl", "tpid", "tac"]) for k in range(8)]
     )
-    _check(F.fig9_error_boxplots(df, tmp_path), 2)
-    _check(F.fig10_control_boxplots(df, tmp_path), 2)
+    _check(F.fig9_error_boxplots(df, tmp_path), 1)
+    _check(F.fig10_control_boxplots(df, tmp_path), 1)
     with pytest.raises(InvalidInputError):
         F.fig9_error_boxplots(df.drop(columns=["max_d"]), tmp_path)
 

@@ -59,7 +59,7 @@ def test_cli_config_round_trip(tmp_path, capsys):
 def test_reproduce_quick_end_to_end(tmp_path, capsys):
     out = tmp_path / "rq"
     t0 = time.perf_counter()
-    rc = cli.main(["reproduce", "--quick", "--out", str(out), "--jobs", "2", "--no-progress"])
+    rc = cli.main(["reproduce", "--quick", "--out", str(out), "--jobs", "2", "--no-progress", "--pdf"])
     wall = time.perf_counter() - t0
     text = capsys.readouterr().out
     assert rc == 0, text
@@ -78,6 +78,12 @@ def test_reproduce_quick_end_to_end(tmp_path, capsys):
     assert manifest["config"]["quick"] is True and len(manifest["trial_ids"]) == 18
     assert len(list((out / "campaign" / "trials").glob("*.json"))) == 18
     assert len(list((out / "wrench" / "trials").glob("*.npz"))) == 3
+    # compact logs (the campaign's decimated), the metrics in the records, PDFs as asked
+    from dqadmittance.sim.trial import TrialLog
+
+    assert TrialLog.load(next((out / "campaign" / "trials").glob("*.npz"))).storage["every"] == 10
+    assert TrialLog.load(next((out / "wrench" / "trials").glob("*.npz"))).storage["precision"] == "float32"
+    assert (out / "report" / "contact" / "figures" / "contact_force.pdf").exists()
     assert wall < 120
     # the report can be rebuilt from the results alone
     assert cli.main(["report", str(out), "--out", str(tmp_path / "again")]) == 0

@@ -60,6 +60,9 @@ def _add_config_options(p: argparse.ArgumentParser, *, trials: bool, duration: s
         "--set", action="append", default=[], metavar="KEY=VALUE",
         help="override one configuration key, e.g. --set campaign.sigma=0.3 (repeatable; wins over everything)",
     )
+    p.add_argument("--pdf", action="store_true", help="figures also as PDF beside the PNG (output.pdf = true)")
+    p.add_argument("--full-logs", action="store_true",
+                   help="store every trial log in full: float64, every step (output.logs = 'full'; default: compact logs)")
 
 
 def _add_run_options(p: argparse.ArgumentParser, default_out: str) -> None:
@@ -112,6 +115,10 @@ def _config_from_args(args: argparse.Namespace, duration_key: str | None):
         overrides["campaign.trials_per_start"] = args.trials_per_start
     if duration_key and getattr(args, "duration", None) is not None:
         overrides[duration_key] = args.duration
+    if getattr(args, "pdf", False):
+        overrides["output.pdf"] = True
+    if getattr(args, "full_logs", False):
+        overrides["output.logs"] = "full"
     for text in args.set:
         key, value = parse_assignment(text)
         overrides[key] = value
@@ -232,12 +239,15 @@ def _cmd_report(args: argparse.Namespace) -> int:
     if _is_contact_store(results):  # the contact experiment has its own report page
         from ..analysis.contact import write_contact_report
 
-        path = write_contact_report(results, target)
+        from ..analysis.figures import figure_formats
+
+        with figure_formats(bool(args.pdf)):
+            path = write_contact_report(results, target)
         mark_report_dir(target)
         print(f"report: {path.resolve()}")
         return 0
     try:
-        path = write_trial_report(results, target) if single else analyse(results, target)
+        path = write_trial_report(results, target) if single else analyse(results, target, pdf=True if args.pdf else None)
     except ConfigError as err:
         if single or _holds_results(results):
             raise
@@ -349,6 +359,7 @@ def register(subparsers) -> None:
     p.add_argument("--out", metavar="DIR", help="where to write the report (default DIR/report); a folder with "
                    "files that an earlier report did not write needs --force")
     p.add_argument("--force", action="store_true", help="write into an --out folder that holds other files (same-named ones are replaced)")
+    p.add_argument("--pdf", action="store_true", help="figures also as PDF beside the PNG (default: as the run's output.pdf)")
     p.set_defaults(func=_cmd_report)
 
     p = subparsers.add_parser("config", help="print the resolved experiment configuration as TOML")

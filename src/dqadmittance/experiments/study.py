@@ -789,6 +789,8 @@ def run_study(
         metrics_fn=metrics_fn,
         progress=progress,
         desc=f"study {study.definition.name}",
+        # the study's [output] (the base's; compact logs by default: a sweep of thousands of trials stays small)
+        log_format=(lambda r, out=study.points[0].cfg.output: out.log_format(r.experiment)) if study.points else None,
     )
     wall = time.perf_counter() - t0
     by_id = {study.points[i].id: s for i, s in zip(order, summaries)}
