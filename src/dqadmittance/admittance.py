@@ -34,7 +34,7 @@ from dqrobotics import DQ, P, conj, exp, haminus8, hamiplus8, is_unit, log, vec4
 
 from . import dq as dqh
 from .compiled import BACKENDS
-from .compiled import admittance as _kernel
+from . import _core
 from .validation import TOO_LARGE, control_period, flag, real_array, show
 from .errors import InvalidInputError, NonFiniteError
 
@@ -182,8 +182,9 @@ class Admittance:
         shortest_path: if True, the initial displacement is taken from the representative of
             ``x_c* x_d`` with non-negative real rotation part, removing the unwinding the paper
             admits to (Section 6). Default False (the paper).
-        backend: ``"compiled"`` (default: one Numba call per step, :mod:`dqadmittance.compiled`)
-            or ``"numpy"`` (the readable reference path below; the two are tested equal).
+        backend: ``"compiled"`` (default: one call per step into the C++ core,
+            ``dqa::Admittance`` of ``cpp/include/dqadmittance/admittance.hpp``, which holds the
+            state) or ``"numpy"`` (the readable reference path below; the two are tested equal).
 
     Attributes:
         y, y_dot: the current state ``vec6 log(x_c* x_d)`` and its rate, shape (6,) (copies).
@@ -218,9 +219,17 @@ class Admittance:
         self._m_inv = np.ascontiguousarray(m_inv)
         self._a = a
         self._a_low = np.ascontiguousarray(a[6:])
-        self._state = np.zeros(12)  # [y; ẏ]
-        self._x_c_vec = np.array([1.0, 0, 0, 0, 0, 0, 0, 0])  # the last x_c (updated in place)
         self._sign = 1.0
+        if backend == "compiled":
+            # the state lives in the C++ object; _state and _x_c_vec are views of it
+            self._core = _core.Admittance(self._ad, self._bd, self._a_low, self._m_inv)
+            self._state = self._core.state  # [y; ẏ]
+            self._x_c_vec = self._core.x_c  # the last x_c (updated in place)
+            self._x_c_vec[:] = (1.0, 0, 0, 0, 0, 0, 0, 0)
+        else:
+            self._core = None
+            self._state = np.zeros(12)  # [y; ẏ]
+            self._x_c_vec = np.array([1.0, 0, 0, 0, 0, 0, 0, 0])  # the last x_c (updated in place)
 
     @classmethod
     def from_si(
@@ -286,9 +295,11 @@ class Admittance:
             # x_c(0) = x_c0 (same DQ sign as the robot's pose) and ends at −x_d (= pose x_d)
             x_dc = -1.0 * x_dc
             self._sign = -1.0
-        self._state = np.zeros(12)
+        self._state[:] = 0.0  # in place: the compiled backend's state is the core's memory
         self._state[:6] = vec6(log(x_dc))
         self._x_c_vec[:] = vec8(x_c0)
+        if self._core is not None:
+            self._core.sign = self._sign
 
     @overload
     def step(
@@ -373,10 +384,7 @@ class Admittance:
         if not abs(r_vec @ r_vec - 1.0) <= UNIT_TOL:
             raise InvalidInputError(f"r_eff must be a unit quaternion (within {UNIT_TOL:g}), got {r_vec}")
         if self.backend == "compiled":
-            xc, wrench_c, old = _kernel.admittance_step(
-                self._state, self._sign, x_d_vec, x_d_dot, x_d_ddot, self._x_c_vec, r_vec, w,
-                self._a_low, self._m_inv, self._ad, self._bd,
-            )
+            xc, wrench_c, old = self._core.step(x_d_vec, x_d_dot, x_d_ddot, r_vec, w)
             x_c_vec = xc[0]
             return CompliantReference(DQ(x_c_vec), x_c_vec, xc[1], xc[2], old[:6], old[6:], wrench_c)
         with np.errstate(over="ignore", invalid="ignore"):  # overflow: see the wrench above

@@ -16,7 +16,7 @@
 namespace dqa {
 
 /// Number of doubles of one log row (the layout above).
-inline int row_width(int n, InnerKind kind) { return 5 * n + 29 + (kind == InnerKind::Tac ? 3 * n + 4 : 0); }
+inline int row_width(int n, InnerKind kind) { return 5 * n + 29 + (kind == InnerKind::Tac ? 2 * n + 4 : 0); }
 
 /// τ clipped to ±τ_max into `out` (n entries each); returns whether any joint was clipped and
 /// counts the clipped joints in `per_joint` (may be null). A non-finite τ is copied unclipped,

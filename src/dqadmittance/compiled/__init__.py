@@ -1,18 +1,19 @@
-"""The compiled hot path (Numba): one call per control step for the outer loop
-(:mod:`.admittance`), each inner loop (:mod:`.inner`), the testbed's sensor reading and checks
-(:mod:`.testbed`) and the whole trial step (:mod:`.loop`).
+"""The compiled hot path.
 
-The readable NumPy implementations in :mod:`dqadmittance.admittance` and
-:mod:`dqadmittance.controllers` stay the reference (``backend="numpy"``); these kernels compute
-the same arithmetic and are tested equal to them to round-off.
+The control laws run in the C++ core (:mod:`dqadmittance._core`, ``cpp/``): the admittance step
+(``_core.Admittance``), the inner loops (``_core.InnerLoop7`` / ``InnerLoopX``: TIDFL, TPID, TAC)
+and the fused control step of a trial (``_core.ClosedLoop7`` / ``ClosedLoopX``: outer loop →
+inner loop → saturation → one log row, :func:`row_layout`). The readable NumPy implementations in
+:mod:`dqadmittance.admittance` and :mod:`dqadmittance.controllers` stay the reference
+(``backend="numpy"``); the core computes the same arithmetic and is tested equal to them to
+round-off.
 
-Kernels are compiled on first use and cached on disk (:data:`CACHE_DIR`): the first process
-after an install or an edit pays the compile time (15–25 s for all of them on a 2-core machine),
-later ones load them in under a second. Numba's own cache only notices changes to the file of
-the function it caches, not to the kernels that function calls (here ``loop`` calls
-``admittance``, ``inner``, ``testbed``, ``linalg`` and reads a constant of ``dqadmittance.dq``),
-so the cache directory is keyed by a hash of all those sources and of Numba's version; stale
-directories are removed. ``NUMBA_CACHE_DIR``, if set, is respected instead.
+What is still Numba here (:func:`kernel`): the testbed's sensor and safety helpers
+(:mod:`.testbed`) and :func:`.linalg.symmetrize_upper` of the model, until the core takes them
+over. Numba kernels are compiled on first use and cached on disk (:data:`CACHE_DIR`), keyed by a
+hash of their sources and of Numba's version (Numba's own cache only notices changes to the file
+of the function it caches); stale directories are removed. ``NUMBA_CACHE_DIR``, if set, is
+respected instead.
 """
 
 from __future__ import annotations
@@ -25,6 +26,33 @@ from pathlib import Path
 import numba
 
 BACKENDS = ("compiled", "numpy")
+
+#: the inner loops of the fused step (``_core.ClosedLoop*``): their ``kind``
+KIND_TIDFL, KIND_TPID, KIND_TAC = 0, 1, 2
+KINDS = {"tidfl": KIND_TIDFL, "tpid": KIND_TPID, "tac": KIND_TAC}
+
+#: status codes of the fused step (``dqa::Status`` of the core): ``BAD_WRENCH`` (nothing
+#: updated), ``BAD_INPUT`` (q or x not finite: nothing updated; or an inner-loop input not
+#: finite: the inner loop's state untouched), ``BAD_TORQUE`` (a non-finite torque, or one whose
+#: squared norm overflows: not logged, not applied)
+OK, BAD_WRENCH, BAD_INPUT, BAD_TORQUE = 0, 1, 2, 3
+
+
+def row_layout(n: int, kind: int) -> dict[str, tuple[int, int, bool]]:
+    """``{field: (start, stop, is_bool)}`` of a log row of the fused step: ``q, dq, q_true,
+    tau_cmd, tau_applied`` (n each), ``x, x_c`` (8 each), ``wrench_eff, wrench_c`` (6 each), then
+    the controller's diagnostics: ``cond_M`` and for TAC ``cond_MD, a_hat (n), beta_min,
+    beta_max, projected (n, 0/1), bounds_valid (0/1)`` (``cpp/include/dqadmittance/closed_loop.hpp``)."""
+    sizes = [("q", n), ("dq", n), ("q_true", n), ("tau_cmd", n), ("tau_applied", n), ("x", 8), ("x_c", 8),
+             ("wrench_eff", 6), ("wrench_c", 6), ("diag_cond_M", 1)]
+    if kind == KIND_TAC:
+        sizes += [("diag_cond_MD", 1), ("diag_a_hat", n), ("diag_beta_min", 1), ("diag_beta_max", 1),
+                  ("diag_projected", n), ("diag_bounds_valid", 1)]
+    out, at = {}, 0
+    for name, size in sizes:
+        out[name] = (at, at + size, name in ("diag_projected", "diag_bounds_valid"))
+        at += size
+    return out
 
 _HERE = Path(__file__).resolve().parent
 _SOURCES = (*sorted(_HERE.glob("*.py")), _HERE.parent / "dq.py")

@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 from . import kernel
+from .._core import saturate as _core_saturate
 
 
 @kernel
@@ -36,35 +37,10 @@ def ft_wrench(xmat, sensordata, fa, ta, tool_weight, c):
     return w
 
 
-@kernel
-def saturate(tau, tau_max, per_joint):
-    """(τ clipped to ±τ_max (new array), any clipped, τ finite); ``per_joint`` counts the
-    clipped joints in place. A non-finite τ is returned unclipped and counts nothing."""
-    n = tau.shape[0]
-    out = np.empty(n)
-    finite = True
-    for i in range(n):
-        if not math.isfinite(tau[i]):
-            finite = False
-    if not finite:
-        return tau.copy(), False, False
-    any_clipped = False
-    for i in range(n):
-        v = tau[i]
-        hi = tau_max[i]
-        if v > hi:
-            out[i] = hi
-        elif v < -hi:
-            out[i] = -hi
-        else:
-            out[i] = v
-            continue
-        any_clipped = True
-    if any_clipped:
-        for i in range(n):
-            if out[i] != tau[i]:
-                per_joint[i] += 1
-    return out, any_clipped, True
+#: ``saturate(tau, tau_max, per_joint) -> (τ clipped to ±τ_max (new array), any clipped, τ
+#: finite)``; ``per_joint`` (int64) counts the clipped joints in place, a non-finite τ is returned
+#: unclipped and counts nothing. The core's ``dqa::saturate`` (the one the fused step uses).
+saturate = _core_saturate
 
 
 @kernel

@@ -20,7 +20,8 @@ from scipy.linalg.lapack import dgesvd as _dgesvd
 from scipy.linalg.lapack import dsyevd as _dsyevd
 
 from ..admittance import CompliantReference
-from ..compiled import BACKENDS
+from .. import _core
+from ..compiled import BACKENDS, KINDS
 from ..validation import TOO_LARGE, control_period, integer, real_array, real_number, show
 from ..errors import InvalidInputError, NonFiniteError
 from ..model import ModelTerms
@@ -167,9 +168,10 @@ class InnerController(ABC):
         dls_epsilon: ε of ``"dls"``, a threshold on σ₆ of the 8×n pose Jacobian
             (dimensionless like J); default :data:`DEFAULT_DLS_EPSILON`. Unused with ``"paper"``.
         dls_lambda_max: λ_max of ``"dls"``; default :data:`DEFAULT_DLS_LAMBDA_MAX`.
-        backend: ``"compiled"`` (default: the whole law in one Numba call,
-            :mod:`dqadmittance.compiled.inner`) or ``"numpy"`` (the readable reference path,
-            :meth:`_torque`; the two are tested equal).
+        backend: ``"compiled"`` (default: the whole law in one call into the C++ core,
+            ``dqa::InnerLoop<N>`` of ``cpp/include/dqadmittance/inner.hpp``, which holds the
+            integral and â; :attr:`integral` and ``TAC.a_hat`` are views of them) or
+            ``"numpy"`` (the readable reference path, :meth:`_torque`; the two are tested equal).
     """
 
     name = "base"
@@ -215,9 +217,16 @@ class InnerController(ABC):
         self.dls_lambda_max = float(dls_lambda_max)
         # the kernels' (rcond, ε, λ_max): ε = 0 is the paper's inverse (σ₆ ≥ 0 always: λ² = 0)
         self._pinv_args = (PINV_RCOND, self.dls_epsilon if pinv == "dls" else 0.0, self.dls_lambda_max)
-        self.integral = np.zeros(8)
         self._kp, self._kd, self._ki = (np.diag(K).copy() for K in (self.K_Pq, self.K_Dq, self.K_Iq))
         self._kq_stack = np.vstack([self._kp, self._kd, self._ki]).T  # (n, 3)
+        self._core = None
+        if backend == "compiled" and self.name in KINDS:
+            # the C++ inner loop (fixed size for 7 joints); its state is viewed by integral / a_hat
+            cls = _core.InnerLoop7 if self.n == 7 else _core.InnerLoopX
+            self._core = cls(KINDS[self.name], self.Ts, self._kp, self._kd, self._ki, self.integral_limit,
+                             *self._pinv_args, self.null_space_damping, np.zeros(self.n))
+            self._integral = self._core.integral
+        self.integral = np.zeros(8)
 
     def reset(self) -> None:
         """Clear the integral (and any adaptive state)."""
@@ -225,13 +234,18 @@ class InnerController(ABC):
 
     @property
     def integral(self) -> np.ndarray:
-        """The saturated ``∫ vec8 x̃ dt``, shape (8,). The compiled step updates this array in
-        place (copy it to keep a value); assigning validates and stores a float64 copy."""
+        """The saturated ``∫ vec8 x̃ dt``, shape (8,). With the compiled backend this array is a
+        view of the C++ loop's state, updated in place by each step (copy it to keep a value);
+        assigning validates and stores a float64 copy (into that state)."""
         return self._integral
 
     @integral.setter
     def integral(self, value) -> None:
-        self._integral = _state_vector(value, 8, "integral")
+        arr = _state_vector(value, 8, "integral")
+        if getattr(self, "_core", None) is not None:
+            self._integral[:] = arr  # the core's memory
+        else:
+            self._integral = arr
 
     def pseudoinverse(self, J: np.ndarray) -> np.ndarray:
         """The J⁺ of this controller's law (NumPy path): :func:`pinv` or :func:`dls_pinv`."""

@@ -35,7 +35,6 @@ from scipy.linalg.lapack import dsyevd as _dsyevd
 
 from ..errors import InvalidInputError
 from ..validation import real_array, show
-from ..compiled import inner as _kernel
 from .base import MAX_GAIN, PINV_RCOND, InnerController, _state_vector, bounded_number, diagonal_gain
 
 PAPER_ALPHA = 0.5
@@ -84,6 +83,9 @@ class TAC(InnerController):
         if a0.shape != (self.n,) or not np.all(np.isfinite(a0)) or np.any(a0 < 0) or np.any(a0 > MAX_GAIN):
             raise InvalidInputError(f"a_hat0 must be {self.n} finite values >= 0 and <= {MAX_GAIN:g} [kg m^2], got {show(a_hat0)}")
         self.a_hat0 = a0.copy()
+        if self._core is not None:
+            self._core.set_tac(self.alpha, self.L, self.Lambda, self._fig3)
+            self._a_hat = self._core.a_hat  # a view of the C++ state
         self.a_hat = a0.copy()
         self._i = np.arange(self.n, dtype=float)
 
@@ -98,16 +100,23 @@ class TAC(InnerController):
             raise InvalidInputError(f"projection must be one of {self.PROJECTIONS}, got {value!r}")
         self._projection = value
         self._fig3 = value == "fig3"
+        if getattr(self, "_core", None) is not None:
+            self._core.fig3 = self._fig3
 
     @property
     def a_hat(self) -> np.ndarray:
-        """The estimate â, shape (n,). The compiled step updates this array in place (copy it
-        to keep a value); assigning validates and stores a float64 copy."""
+        """The estimate â, shape (n,). With the compiled backend this array is a view of the C++
+        loop's state, updated in place by each step (copy it to keep a value); assigning
+        validates and stores a float64 copy (into that state)."""
         return self._a_hat
 
     @a_hat.setter
     def a_hat(self, value) -> None:
-        self._a_hat = _state_vector(value, self.n, "a_hat")
+        arr = _state_vector(value, self.n, "a_hat")
+        if self._core is not None:
+            self._a_hat[:] = arr  # the core's memory
+        else:
+            self._a_hat = arr
 
     def reset(self) -> None:
         super().reset()
@@ -172,13 +181,11 @@ class TAC(InnerController):
         return tau, diag
 
     def _torque_compiled(self, dq, ref, terms):
-        ok, tau, cond_m, cond_md, a_old, beta_min, beta_max, projected, valid = _kernel.tac_step(
-            dq, terms.x_vec, terms.J, terms.J_dot, terms.M, terms.C, terms.g, ref.x_c_vec, ref.x_c_dot,
-            ref.x_c_ddot, ref.wrench_c, self.integral, self.integral_limit, self.Ts, self._kp, self._kd, self._ki,
-            *self._pinv_args, self.null_space_damping, self.a_hat, self.alpha, self.L, self.Lambda, self._fig3,
-        )
-        if not ok:
+        out = self._core.step(dq, terms.x_vec, terms.J, terms.J_dot, terms.M, terms.C, terms.g, ref.x_c_vec,
+                              ref.x_c_dot, ref.x_c_ddot, ref.wrench_c)
+        if out is None:
             return None
+        tau, cond_m, cond_md, a_old, beta_min, beta_max, projected, valid = out
         diag = {
             "cond_M": cond_m,
             "cond_MD": cond_md,

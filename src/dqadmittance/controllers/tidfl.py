@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..compiled import inner as _kernel
 from .base import InnerController, condition_number
 
 
@@ -22,9 +21,6 @@ class TIDFL(InnerController):
         return tau, {"cond_M": condition_number(terms.M)}
 
     def _torque_compiled(self, dq, ref, terms):
-        ok, tau, cond_m = _kernel.tidfl_step(
-            dq, terms.x_vec, terms.J, terms.J_dot, terms.M, terms.C, terms.g, ref.x_c_vec, ref.x_c_dot,
-            ref.x_c_ddot, ref.wrench_c, self.integral, self.integral_limit, self.Ts, self._kp, self._kd, self._ki,
-            *self._pinv_args, self.null_space_damping,
-        )
-        return (tau, {"cond_M": cond_m}) if ok else None
+        out = self._core.step(dq, terms.x_vec, terms.J, terms.J_dot, terms.M, terms.C, terms.g, ref.x_c_vec,
+                              ref.x_c_dot, ref.x_c_ddot, ref.wrench_c)
+        return None if out is None else (out[0], {"cond_M": out[1]})

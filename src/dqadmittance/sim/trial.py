@@ -15,9 +15,8 @@ spec. Each step k (t = k Ts):
    (``q_true`` of row k is the true state at t_k, before the step).
 
 For the built-in controllers steps 4–6 up to the saturation, and the log row, run as one
-compiled call per step
-(:func:`dqadmittance.compiled.loop.closed_loop_step`, bit-identical to the object-by-object
-loop); ``run_trial(..., backend="numpy")`` runs the NumPy reference path instead.
+call per step into the C++ core (``dqa::ClosedLoop<N>``, ``cpp/include/dqadmittance/closed_loop.hpp``;
+bit-identical to the object-by-object loop); ``run_trial(..., backend="numpy")`` runs the NumPy reference path instead.
 
 A diverging trial (non-finite values, MuJoCo instability, speed beyond the bound) stops with
 :class:`~dqadmittance.errors.DivergenceError` whose ``log`` is the partial :class:`TrialLog`
@@ -569,10 +568,11 @@ class _ObjectLoop(_Loop):
 
 
 class _FusedLoop(_Loop):
-    """The same loop with steps 4–6 up to the saturation and the log row in one compiled call
-    (:func:`dqadmittance.compiled.loop.closed_loop_step`; ``plant.apply`` and the safety monitor
-    stay in Python); for the built-in controllers with the compiled backend. Tested
-    bit-identical to :class:`_ObjectLoop`."""
+    """The same loop with steps 4–6 up to the saturation and the log row in one call into the C++
+    core per step (``_core.ClosedLoop7`` / ``ClosedLoopX``, ``dqa::ClosedLoop<N>``, built on the
+    controller's and the admittance's own C++ objects, so their state is the loop's;
+    ``plant.apply`` and the safety monitor stay in Python); for the built-in controllers with
+    the compiled backend. Tested bit-identical to :class:`_ObjectLoop`."""
 
     @staticmethod
     def handles(controller, admittance) -> bool:
@@ -585,45 +585,41 @@ class _FusedLoop(_Loop):
         )
 
     def __init__(self, T: int, n: int, controller, admittance, safety):
-        from ..compiled import loop as fused
+        from .. import _core
+        from ..compiled import KINDS, row_layout
 
         super().__init__(T, n, controller, admittance, safety)
-        self.kind = fused.KINDS[controller.name]
-        self.layout = fused.row_layout(n, self.kind)
+        self.kind = KINDS[controller.name]
+        self.layout = row_layout(n, self.kind)
         width = max(stop for _, stop, _ in self.layout.values())
         self.buffer = np.empty((T, width))
+        cls = _core.ClosedLoop7 if n == 7 else _core.ClosedLoopX
+        self.core = cls(admittance._core, controller._core, safety.tau_max, safety.saturated_per_joint)
+        assert self.core.width == width
+        self.core.bind_log(self.buffer)
 
     def run(self, plant, estimator, model, x_d, meas, bar) -> None:
-        from ..compiled.loop import BAD_INPUT, BAD_TORQUE, BAD_WRENCH, closed_loop_step
+        from ..compiled import BAD_INPUT, BAD_TORQUE, BAD_WRENCH
 
-        c, a, safety, n = self.controller, self.admittance, self.safety, self.n
-        if self.kind == 2:  # TAC
-            tac = (c.a_hat, c.alpha, c.L, c.Lambda, c._fig3)
-        else:
-            tac = (np.zeros(n), 0.0, np.ones(n), np.ones(n), True)
-        inner = (self.kind, c.integral, c.integral_limit, c.Ts, c._kp, c._kd, c._ki, *c._pinv_args, c.null_space_damping) + tac
-        x_d_vec = np.array(vec8(x_d), dtype=float)
+        a, safety, core = self.admittance, self.safety, self.core
         zero8 = np.zeros(8)
-        outer = (a._state, a._sign, a._x_c_vec, x_d_vec, zero8, zero8, a._a_low, a._m_inv, a._ad, a._bd)
-        limits = (safety.tau_max, safety.saturated_per_joint)
-        buffer = self.buffer
+        core.set_target(np.array(vec8(x_d), dtype=float), zero8, zero8)
+        step, set_target, tau = core.step, core.set_target, core.tau
+        record = safety.record_saturation
         raw_terms = model._raw_terms
         q_true = plant.true_state()[0]
         read = self.read
         reference = self.reference
         if reference is not None:  # per-step rows of the precomputed x_d, ẋ_d, ẍ_d
             X, Xd, Xdd = reference
-            head, tail = outer[:3], outer[6:]
         for k in range(self.T):
             if k:
                 meas = read(plant.measure(), k)
             q, dq, _ = estimator.update(meas.q)
             if reference is not None:
-                outer = head + (X[k], Xd[k], Xdd[k]) + tail
+                set_target(X[k], Xd[k], Xdd[k])
             x_vec, J, J_dot, M, C, g, _ = raw_terms(q, dq)
-            code, tau, clipped = closed_loop_step(
-                q, dq, q_true, meas.wrench, x_vec, J, J_dot, M, C, g, *outer, *inner, *limits, buffer[k]
-            )
+            code = step(k, q, dq, q_true, meas.wrench, x_vec, J, J_dot, M, C, g)
             if code:
                 if code == BAD_WRENCH:
                     raise NonFiniteError("wrench", meas.wrench, k)
@@ -634,9 +630,9 @@ class _FusedLoop(_Loop):
                     raise NonFiniteError("x_c_dot or x_c_ddot", a._x_c_vec, k)
                 if code == BAD_TORQUE:  # worded as InnerController.step
                     if np.isfinite(tau).all():
-                        raise NonFiniteError("torque (overflow)", tau, k)
-                    raise NonFiniteError("torque", tau, k)
-            safety.record_saturation(clipped)
+                        raise NonFiniteError("torque (overflow)", tau.copy(), k)
+                    raise NonFiniteError("torque", tau.copy(), k)
+            record(core.clipped)
             q_true = self._end_step(k, tau, plant, bar)
 
     def arrays(self) -> dict[str, np.ndarray]:
