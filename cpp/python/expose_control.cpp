@@ -184,6 +184,9 @@ void bind_inner(nb::module_& m, const char* inner_name, const char* closed_name)
             return nb::make_tuple(tau, d.cond_M, d.cond_MD, new_array(d.a_hat.data(), {un}), d.beta_min, d.beta_max,
                                   projected, d.bounds_valid);
           },
+          nb::arg("dq").noconvert(), nb::arg("x").noconvert(), nb::arg("J").noconvert(), nb::arg("J_dot").noconvert(),
+          nb::arg("M").noconvert(), nb::arg("C").noconvert(), nb::arg("g").noconvert(), nb::arg("x_c").noconvert(),
+          nb::arg("x_c_dot").noconvert(), nb::arg("x_c_ddot").noconvert(), nb::arg("wrench_c").noconvert(),
           "(dq, x, J, J_dot, M, C, g, x_c, x_c_dot, x_c_ddot, wrench_c) -> None if an input is not finite "
           "(nothing updated), else (tau, cond_M) or, for TAC, (tau, cond_M, cond_MD, a_hat before, beta_min, "
           "beta_max, projected, bounds_valid)");
@@ -198,7 +201,7 @@ void bind_inner(nb::module_& m, const char* inner_name, const char* closed_name)
             load1(tm, tau_max, inner.loop.n(), "tau_max");
             new (self) Q(a, inner, tm, counts);
           },
-          nb::arg("admittance"), nb::arg("inner"), nb::arg("tau_max"), nb::arg("saturation_counts"),
+          nb::arg("admittance"), nb::arg("inner"), nb::arg("tau_max"), nb::arg("saturation_counts").noconvert(),
           nb::keep_alive<1, 2>(), nb::keep_alive<1, 3>(),
           "the parts are held by reference (their state is this loop's); saturation_counts: int64 (n,), "
           "incremented per clipped joint")
@@ -209,7 +212,7 @@ void bind_inner(nb::module_& m, const char* inner_name, const char* closed_name)
               bad_shape("log", "(T, " + std::to_string(s.loop.width()) + ")");
             s.log = log;
           },
-          "the (T, width) C-contiguous float64 array whose row k step(k, ...) writes")
+          nb::arg("log").noconvert(), "the (T, width) C-contiguous float64 array whose row k step(k, ...) writes")
       .def_prop_ro("width", [](Q& s) { return s.loop.width(); })
       .def(
           "set_target",
@@ -238,8 +241,9 @@ void bind_inner(nb::module_& m, const char* inner_name, const char* closed_name)
             return static_cast<int>(s.loop.step(s.q, s.dq, s.q_true, s.wrench, s.x_d, s.x_d_dot, s.x_d_ddot, s.terms,
                                                 s.tau, s.clipped, row));
           },
-          nb::arg("k"), nb::arg("q"), nb::arg("dq"), nb::arg("q_true"), nb::arg("wrench"), nb::arg("x"), nb::arg("J"),
-          nb::arg("J_dot"), nb::arg("M"), nb::arg("C"), nb::arg("g"),
+          nb::arg("k"), nb::arg("q").noconvert(), nb::arg("dq").noconvert(), nb::arg("q_true").noconvert(),
+          nb::arg("wrench").noconvert(), nb::arg("x").noconvert(), nb::arg("J").noconvert(),
+          nb::arg("J_dot").noconvert(), nb::arg("M").noconvert(), nb::arg("C").noconvert(), nb::arg("g").noconvert(),
           "one control step writing log row k; returns the status (0 Ok, 1 BadWrench, 2 BadInput, 3 BadTorque)");
 }
 
@@ -284,6 +288,8 @@ void expose_control(nb::module_& m) {
             return nb::make_tuple(new_array(a.xc().data(), {3, 8}), new_array(a.wrench_c().data(), {6}),
                                   new_array(a.state_before().data(), {12}));
           },
+          nb::arg("x_d").noconvert(), nb::arg("x_d_dot").noconvert(), nb::arg("x_d_ddot").noconvert(),
+          nb::arg("r_eff").noconvert(), nb::arg("wrench").noconvert(),
           "(x_d, x_d_dot, x_d_ddot, r_eff, wrench) -> (rows x_c, ẋ_c, ẍ_c (3, 8), wrench_c (6,), [y; ẏ] before (12,))");
 
   bind_inner<7>(m, "InnerLoop7", "ClosedLoop7");
@@ -301,6 +307,7 @@ void expose_control(nb::module_& m) {
         const bool clipped = saturate(t.data(), tm.data(), n, out.data(), per_joint.data(), finite);
         return nb::make_tuple(new_array(out.data(), {static_cast<size_t>(n)}), clipped, finite);
       },
+      nb::arg("tau"), nb::arg("tau_max"), nb::arg("per_joint").noconvert(),
       "(tau, tau_max, per_joint) -> (τ clipped to ±τ_max, any clipped, τ finite); per_joint (int64) counts the "
       "clipped joints in place; a non-finite τ is returned unclipped and counts nothing");
   m.def("row_width", [](int n, int kind) { return row_width(n, static_cast<InnerKind>(kind)); },

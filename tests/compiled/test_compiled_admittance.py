@@ -1,4 +1,4 @@
-"""The compiled outer loop (dqadmittance.compiled.admittance) against the NumPy reference path of
+"""The compiled outer loop (the C++ core's dqa::Admittance, dqadmittance._core) against the NumPy reference path of
 :class:`~dqadmittance.admittance.Admittance` and its Python scalar helpers, and against
 independent computations (dqrobotics, dqadmittance.dq, SciPy rotations)."""
 
@@ -11,7 +11,7 @@ from scipy.spatial.transform import Rotation
 
 from dqadmittance import dq as dqh
 from dqadmittance.admittance import Admittance, _exp_and_derivatives, _gamma_log, _rotate_wrench
-from dqadmittance.compiled import admittance as kernel
+from dqadmittance import _core as kernel
 from dqadmittance.errors import InvalidInputError, NonFiniteError
 
 X_D = exp(dqh.vec6_inv(np.array([0.2, -0.3, 0.1, 0.25, -0.1, 0.3])))
@@ -229,8 +229,9 @@ def test_non_finite_desired_motion_is_refused(backend, which):
 
 
 def test_kernel_cache_is_keyed_by_the_sources(tmp_path, monkeypatch):
-    """Numba watches only each function's own file; the cache directory is keyed by a hash of
-    every source the kernels depend on, so an edit to any of them recompiles."""
+    """Numba watches only each function's own file; the cache directory of the Numba kernels
+    still in dqadmittance.compiled (the testbed's) is keyed by a hash of every source they
+    depend on, so an edit to any of them recompiles."""
     import dqadmittance.compiled as compiled
 
     a, b = tmp_path / "a.py", tmp_path / "b.py"
@@ -243,8 +244,25 @@ def test_kernel_cache_is_keyed_by_the_sources(tmp_path, monkeypatch):
     assert {p.name for p in compiled._SOURCES} == {"a.py", "b.py"}
     monkeypatch.undo()
     names = {p.name for p in compiled._SOURCES}
-    assert {"admittance.py", "inner.py", "linalg.py", "loop.py", "testbed.py", "dq.py"} <= names
+    assert {"linalg.py", "testbed.py", "dq.py"} <= names
+    assert not {"admittance.py", "inner.py", "loop.py"} & names  # the control laws are C++ now
     if compiled.CACHE_DIR is not None:  # (NUMBA_CACHE_DIR unset)
+        from dqadmittance.compiled import testbed
+
         assert compiled.CACHE_DIR.name == f"numba-{compiled._source_hash()}"
-        cache_path = kernel.exp_and_derivatives._cache._cache_path
-        assert str(compiled.CACHE_DIR) in cache_path
+        assert str(compiled.CACHE_DIR) in testbed.monitor._cache._cache_path
+
+
+def test_admittance_state_is_a_view_of_the_core():
+    """The compiled Admittance's _state and _x_c_vec are the C++ object's memory: the step
+    advances them in place, a reset writes into them."""
+    x_d, x_c0 = _far_start()
+    adm = Admittance(shortest_path=True)
+    state, x_c = adm._state, adm._x_c_vec
+    adm.reset(x_d, x_c0)
+    assert adm._state is state and adm._x_c_vec is x_c and adm._core.sign == adm._sign == -1.0
+    assert np.array_equal(adm._core.state, state) and np.abs(state).max() > 0
+    before = state.copy()
+    ref = adm.step(x_d, ZERO8, ZERO8, np.array([1.0, 0, 0, 0, 0, 0.1]), P(x_c0))
+    assert np.array_equal(ref.y, before[:6]) and not np.array_equal(state, before)
+    assert np.array_equal(x_c, ref.x_c_vec) and np.array_equal(adm._core.x_c, x_c)

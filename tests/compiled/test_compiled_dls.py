@@ -1,4 +1,4 @@
-"""The damped least-squares pseudoinverse (``pinv="dls"``) in the compiled kernels: against the
+"""The damped least-squares pseudoinverse (``pinv="dls"``) in the C++ core: against the
 NumPy reference (dls_pinv and each controller's NumPy law), the paper's inverse to the bit
 where undamped, and the fused trial loop with the option on against the object loop."""
 
@@ -8,7 +8,7 @@ from dqrobotics import P
 
 import dqadmittance.sim  # noqa: F401  (sets MUJOCO_GL before mujoco loads)
 from dqadmittance.admittance import Admittance
-from dqadmittance.compiled import linalg
+from dqadmittance import _core
 from dqadmittance.controllers import make_controller
 from dqadmittance.controllers.base import DEFAULT_DLS_EPSILON, DEFAULT_DLS_LAMBDA_MAX, PINV_RCOND, dls_pinv
 from dqadmittance.sim import trial
@@ -36,9 +36,10 @@ def test_compiled_dls_pinv_equals_numpy_reference(model):
     damped = undamped = 0
     for q in model.random_configurations(200, seed=21):
         J = model.terms(q, np.zeros(7)).J
-        out = linalg.pinv(J, PINV_RCOND, EPS, LAM)
+        out, lam2_core = _core.pinv(J, PINV_RCOND, EPS, LAM)
         ref, lam2 = dls_pinv(J, EPS, LAM)
         assert _rel(out, ref) < 1e-11
+        assert lam2_core == pytest.approx(lam2, rel=1e-12, abs=0)
         if lam2 > 0:
             damped += 1
             # the same damped inverse from the direct formula Jᵀ (J Jᵀ + λ² I)⁻¹
@@ -46,7 +47,7 @@ def test_compiled_dls_pinv_equals_numpy_reference(model):
         else:
             undamped += 1
             # undamped: the compiled paper inverse, bit for bit (ε only selects the branch)
-            assert np.array_equal(out, linalg.pinv(J, PINV_RCOND, 0.0, 0.0))
+            assert np.array_equal(out, _core.pinv(J, PINV_RCOND, 0.0, 0.0)[0])
             assert _rel(out, np.linalg.pinv(J, rcond=PINV_RCOND)) < 1e-11
     assert damped >= 10 and undamped >= 100
 

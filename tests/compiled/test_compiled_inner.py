@@ -1,4 +1,5 @@
-"""The compiled inner loops (dqadmittance.compiled.inner, .linalg) against NumPy and against the
+"""The compiled inner loops (the C++ core's dqa::InnerLoop<N>, dqadmittance._core) and the model's
+symmetric fill (dqadmittance.compiled.linalg) against NumPy and against the
 NumPy reference path of each controller (``backend="numpy"``), step by step."""
 
 import dataclasses
@@ -10,6 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from dqadmittance.admittance import Admittance
+from dqadmittance import _core
 from dqadmittance.compiled import linalg
 from dqadmittance.controllers import make_controller
 from dqadmittance.controllers.base import PINV_RCOND
@@ -44,39 +46,29 @@ def test_pinv_equals_numpy_on_pose_jacobians(model):
     for q in model.random_configurations(40, seed=3):
         J = model.terms(q, np.zeros(7)).J
         ref = np.linalg.pinv(J, rcond=PINV_RCOND)
-        out = linalg.pinv(J, PINV_RCOND, 0.0, 0.0)
+        out = _core.pinv(J, PINV_RCOND, 0.0, 0.0)[0]
         assert out.shape == (7, 8)
         _rel_close(out, ref, 1e-11)
 
 
 def test_pinv_rank_deficient_matrix_and_penrose_conditions():
+    """The core's pseudoinverse of 8×n matrices (fixed-size n = 7 is the loops'; any n through
+    the Dynamic instantiation), rank-deficient too, in any memory layout."""
     rng = np.random.default_rng(8)
-    for shape, rank in (((8, 7), 3), ((5, 9), 2), ((6, 6), 5)):
+    for shape, rank in (((8, 7), 3), ((8, 9), 2), ((8, 5), 5), ((8, 7), 6)):
         A = rng.normal(size=(shape[0], rank)) @ rng.normal(size=(rank, shape[1]))
         assert np.linalg.matrix_rank(A) == rank
-        X = linalg.pinv(A, PINV_RCOND, 0.0, 0.0)
+        X = _core.pinv(A, PINV_RCOND, 0.0, 0.0)[0]
         _rel_close(X, np.linalg.pinv(A, rcond=PINV_RCOND), 1e-11)
         assert np.allclose(A @ X @ A, A, atol=1e-12)
         assert np.allclose(X @ A @ X, X, atol=1e-12)
         assert np.allclose((A @ X).T, A @ X, atol=1e-12)
         assert np.allclose((X @ A).T, X @ A, atol=1e-12)
-        # a Fortran-ordered copy gives the same pseudoinverse
-        _rel_close(linalg.pinv(np.asfortranarray(A), PINV_RCOND, 0.0, 0.0), X, 1e-13)
-
-
-@PROPERTY
-@given(m=st.integers(1, 12), n=st.integers(1, 12), seed=st.integers(0, 2**32 - 1),
-       order=st.sampled_from(["C", "F", "strided"]))
-def test_mv_mtv_equal_numpy(m, n, seed, order):
-    rng = np.random.default_rng(seed)
-    A = rng.normal(size=(m, n))
-    if order == "F":
-        A = np.asfortranarray(A)
-    elif order == "strided":
-        A = rng.normal(size=(2 * m, 2 * n))[::2, ::2]  # a non-contiguous view (for m, n > 1)
-    x, z = rng.normal(size=n), rng.normal(size=m)
-    assert np.allclose(linalg.mv(A, x), A @ x, rtol=1e-13, atol=1e-13)
-    assert np.allclose(linalg.mtv(A, z), A.T @ z, rtol=1e-13, atol=1e-13)
+        # a Fortran-ordered copy and a strided view give the same pseudoinverse
+        assert np.array_equal(_core.pinv(np.asfortranarray(A), PINV_RCOND, 0.0, 0.0)[0], X)
+        wide = np.zeros((8, 2 * shape[1]))
+        wide[:, ::2] = A
+        assert np.array_equal(_core.pinv(wide[:, ::2], PINV_RCOND, 0.0, 0.0)[0], X)
 
 
 @PROPERTY
@@ -250,25 +242,59 @@ def test_non_finite_input_names_offender_and_leaves_state(model, name, field, ba
     assert np.array_equal(ctrl.step(q, dq, ref, terms, 5).tau, twin.step(q, dq, ref, terms, 5).tau)
 
 
-def test_kernels_report_non_finite_without_touching_state(model):
-    """The kernels themselves: ok False, NaN torque, integral and â untouched."""
-    from dqadmittance.compiled import inner
-
+@pytest.mark.parametrize("cls", ["InnerLoop7", "InnerLoopX"])
+def test_core_reports_non_finite_without_touching_state(model, cls):
+    """The core's inner loop itself: None (nothing updated) for a non-finite input; integral and
+    â untouched."""
     (q, dq, ref, terms), = _inputs(model, 1)
     bad = dq.copy()
     bad[0] = np.nan
-    integral, limit = np.full(8, 1e-3), np.ones(8)
     g = (np.ones(7), np.ones(7), np.ones(7))
-    ok, tau, cond = inner.tpid_step(bad, terms.x_vec, terms.J, terms.M, terms.g, ref.x_c_vec, ref.x_c_dot,
-                                    ref.x_c_ddot, ref.wrench_c, integral, limit, 0.005, *g, PINV_RCOND, 0.0, 0.0, 0.0)
-    assert not ok and np.isnan(tau).all() and np.isnan(cond)
-    assert np.array_equal(integral, np.full(8, 1e-3))
-    a_hat = np.full(7, 0.1)
-    out = inner.tac_step(bad, terms.x_vec, terms.J, terms.J_dot, terms.M, terms.C, terms.g, ref.x_c_vec, ref.x_c_dot,
-                         ref.x_c_ddot, ref.wrench_c, integral, limit, 0.005, *g, PINV_RCOND, 0.0, 0.0, 0.0, a_hat, 0.5,
-                         np.full(7, 0.1), np.full(7, 10.0), True)
-    assert out[0] is False and np.isnan(out[1]).all() and out[8] is False
-    assert np.array_equal(a_hat, np.full(7, 0.1)) and np.array_equal(integral, np.full(8, 1e-3))
+    for kind in (0, 1, 2):
+        core = getattr(_core, cls)(kind, 0.005, *g, np.ones(8), PINV_RCOND, 0.0, 0.0, 0.0, np.full(7, 0.1))
+        core.integral[:] = 1e-3
+        args = (terms.x_vec, terms.J, terms.J_dot, terms.M, terms.C, terms.g, ref.x_c_vec, ref.x_c_dot, ref.x_c_ddot,
+                ref.wrench_c)
+        assert core.step(bad, *args) is None
+        assert np.array_equal(core.integral, np.full(8, 1e-3)) and np.array_equal(core.a_hat, np.full(7, 0.1))
+        out = core.step(dq, *args)  # and a finite one goes through
+        assert out is not None and np.isfinite(out[0]).all()
+        assert not np.array_equal(core.integral, np.full(8, 1e-3))
+
+
+def test_fixed_and_dynamic_size_loops_agree(model):
+    """InnerLoop7 (fixed-size Eigen) and InnerLoopX (Dynamic) compute the same law."""
+    seq = _inputs(model, 30, seed=6)
+    g = (np.full(7, 25.0), np.full(7, 10.0), np.full(7, 10.0))
+    for kind in (0, 1, 2):
+        cores = [getattr(_core, c)(kind, 0.005, *g, np.array(SMALL_LIMIT), PINV_RCOND, 0.03, 0.03, 1.0, np.full(7, 0.05))
+                 for c in ("InnerLoop7", "InnerLoopX")]
+        for c in cores:
+            c.set_tac(0.5, np.full(7, 0.1), np.full(7, 10.0), True)
+        for q, dq, ref, terms in seq:
+            outs = [c.step(dq, terms.x_vec, terms.J, terms.J_dot, terms.M, terms.C, terms.g, ref.x_c_vec, ref.x_c_dot,
+                           ref.x_c_ddot, ref.wrench_c) for c in cores]
+            _rel_close(outs[0][0], outs[1][0], 1e-13)
+            _rel_close(cores[0].integral, cores[1].integral, 1e-13)
+            _rel_close(cores[0].a_hat, cores[1].a_hat, 1e-13)
+
+
+def test_dynamic_size_loop_takes_other_joint_counts():
+    """InnerLoopX serves any n (sized at construction) and checks the shapes of its inputs."""
+    n = 5
+    rng = np.random.default_rng(3)
+    core = _core.InnerLoopX(2, 0.005, *(np.ones(n),) * 3, np.ones(8), PINV_RCOND, 0.0, 0.0, 0.0, np.full(n, 0.05))
+    J = rng.normal(size=(8, n))
+    M = np.eye(n) + np.diag(np.arange(n, dtype=float))
+    x = np.array([1.0, 0, 0, 0, 0, 0, 0, 0])
+    out = core.step(np.zeros(n), x, J, np.zeros((8, n)), M, np.zeros((n, n)), np.zeros(n), x, np.zeros(8),
+                    np.zeros(8), np.zeros(6))
+    assert out[0].shape == (n,) and core.a_hat.shape == (n,) and out[6].dtype == bool
+    with pytest.raises(ValueError, match="J"):
+        core.step(np.zeros(n), x, J[:, :4], np.zeros((8, n)), M, np.zeros((n, n)), np.zeros(n), x, np.zeros(8),
+                  np.zeros(8), np.zeros(6))
+    with pytest.raises(ValueError, match="kp"):
+        _core.InnerLoop7(0, 0.005, *(np.ones(n),) * 3, np.ones(8), PINV_RCOND, 0.0, 0.0, 0.0, np.full(n, 0.05))
 
 
 def test_invalid_controller_backend_raises():
