@@ -34,7 +34,7 @@ from dqrobotics import DQ, P, conj, exp, haminus8, hamiplus8, is_unit, log, vec4
 
 from . import dq as dqh
 from .compiled import BACKENDS
-from . import _core
+from .core import _core
 from .validation import TOO_LARGE, control_period, flag, real_array, show
 from .errors import InvalidInputError, NonFiniteError
 

@@ -9,19 +9,16 @@ from pathlib import Path
 
 import pytest
 
-import dqadmittance
-
-ROOT = Path(__file__).resolve().parents[2]
+from dqadmittance.core import native_binary
 
 
 def native_program(name: str) -> Path:
-    """The built C++ program ``name``: ``dqadmittance/_native/`` first, then ``build/dev/``."""
-    for folder in (Path(dqadmittance.__file__).parent / "_native", ROOT / "build" / "dev"):
-        path = folder / name
-        if path.is_file():
-            return path
-    pytest.fail(f"C++ test program {name!r} not built: looked in dqadmittance/_native/ and build/dev/ "
-                "(make core-dev, or install the package)")
+    """The built C++ program ``name`` (:func:`dqadmittance.core.native_binary`: the package's
+    ``_native/`` first, then ``build/dev/``); not built FAILS the test."""
+    try:
+        return native_binary(name)
+    except FileNotFoundError as err:
+        pytest.fail(f"{err} (make core-dev, or install the package)")
 
 
 def test_control_step_allocates_nothing():

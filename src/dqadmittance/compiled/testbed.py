@@ -10,7 +10,9 @@ import math
 
 import numpy as np
 from . import kernel
-from .._core import saturate as _core_saturate
+from ..core import _core as _native
+
+_core_saturate = _native.saturate
 
 
 @kernel

@@ -20,7 +20,7 @@ from scipy.linalg.lapack import dgesvd as _dgesvd
 from scipy.linalg.lapack import dsyevd as _dsyevd
 
 from ..admittance import CompliantReference
-from .. import _core
+from ..core import _core
 from ..compiled import BACKENDS, KINDS
 from ..validation import TOO_LARGE, control_period, integer, real_array, real_number, show
 from ..errors import InvalidInputError, NonFiniteError

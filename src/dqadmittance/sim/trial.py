@@ -585,7 +585,7 @@ class _FusedLoop(_Loop):
         )
 
     def __init__(self, T: int, n: int, controller, admittance, safety):
-        from .. import _core
+        from ..core import _core
         from ..compiled import KINDS, row_layout
 
         super().__init__(T, n, controller, admittance, safety)
