@@ -33,8 +33,7 @@ from numpy.typing import ArrayLike
 from dqrobotics import DQ, P, conj, exp, haminus8, hamiplus8, is_unit, log, vec4, vec6, vec8
 
 from . import dq as dqh
-from .compiled import BACKENDS
-from .core import _core
+from .compiled import BACKENDS, native
 from .validation import TOO_LARGE, control_period, flag, real_array, show
 from .errors import InvalidInputError, NonFiniteError
 
@@ -222,7 +221,7 @@ class Admittance:
         self._sign = 1.0
         if backend == "compiled":
             # the state lives in the C++ object; _state and _x_c_vec are views of it
-            self._core = _core.Admittance(self._ad, self._bd, self._a_low, self._m_inv)
+            self._core = native().Admittance(self._ad, self._bd, self._a_low, self._m_inv)
             self._state = self._core.state  # [y; ẏ]
             self._x_c_vec = self._core.x_c  # the last x_c (updated in place)
             self._x_c_vec[:] = (1.0, 0, 0, 0, 0, 0, 0, 0)

@@ -27,6 +27,15 @@ import numba
 
 BACKENDS = ("compiled", "numpy")
 
+
+def native():
+    """The C++ core's Python module (``dqadmittance._core``, through :mod:`dqadmittance.core`,
+    which checks its build against the loaded MuJoCo and Pinocchio). Imported on first use, so
+    that importing the package loads no MuJoCo (``MUJOCO_GL`` may still be chosen)."""
+    from ..core import _core
+
+    return _core
+
 #: the inner loops of the fused step (``_core.ClosedLoop*``): their ``kind``
 KIND_TIDFL, KIND_TPID, KIND_TAC = 0, 1, 2
 KINDS = {"tidfl": KIND_TIDFL, "tpid": KIND_TPID, "tac": KIND_TAC}

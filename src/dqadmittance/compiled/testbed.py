@@ -10,9 +10,7 @@ import math
 
 import numpy as np
 from . import kernel
-from ..core import _core as _native
-
-_core_saturate = _native.saturate
+from . import native
 
 
 @kernel
@@ -39,10 +37,11 @@ def ft_wrench(xmat, sensordata, fa, ta, tool_weight, c):
     return w
 
 
-#: ``saturate(tau, tau_max, per_joint) -> (τ clipped to ±τ_max (new array), any clipped, τ
-#: finite)``; ``per_joint`` (int64) counts the clipped joints in place, a non-finite τ is returned
-#: unclipped and counts nothing. The core's ``dqa::saturate`` (the one the fused step uses).
-saturate = _core_saturate
+def saturate(tau, tau_max, per_joint):
+    """(τ clipped to ±τ_max (new array), any clipped, τ finite); ``per_joint`` (int64) counts
+    the clipped joints in place. A non-finite τ is returned unclipped and counts nothing. The
+    C++ core's ``dqa::saturate`` (the one the fused step uses)."""
+    return native().saturate(tau, tau_max, per_joint)
 
 
 @kernel

@@ -20,8 +20,7 @@ from scipy.linalg.lapack import dgesvd as _dgesvd
 from scipy.linalg.lapack import dsyevd as _dsyevd
 
 from ..admittance import CompliantReference
-from ..core import _core
-from ..compiled import BACKENDS, KINDS
+from ..compiled import BACKENDS, KINDS, native
 from ..validation import TOO_LARGE, control_period, integer, real_array, real_number, show
 from ..errors import InvalidInputError, NonFiniteError
 from ..model import ModelTerms
@@ -222,7 +221,8 @@ class InnerController(ABC):
         self._core = None
         if backend == "compiled" and self.name in KINDS:
             # the C++ inner loop (fixed size for 7 joints); its state is viewed by integral / a_hat
-            cls = _core.InnerLoop7 if self.n == 7 else _core.InnerLoopX
+            core = native()
+            cls = core.InnerLoop7 if self.n == 7 else core.InnerLoopX
             self._core = cls(KINDS[self.name], self.Ts, self._kp, self._kd, self._ki, self.integral_limit,
                              *self._pinv_args, self.null_space_damping, np.zeros(self.n))
             self._integral = self._core.integral

@@ -585,15 +585,15 @@ class _FusedLoop(_Loop):
         )
 
     def __init__(self, T: int, n: int, controller, admittance, safety):
-        from ..core import _core
-        from ..compiled import KINDS, row_layout
+        from ..compiled import KINDS, native, row_layout
 
         super().__init__(T, n, controller, admittance, safety)
         self.kind = KINDS[controller.name]
         self.layout = row_layout(n, self.kind)
         width = max(stop for _, stop, _ in self.layout.values())
         self.buffer = np.empty((T, width))
-        cls = _core.ClosedLoop7 if n == 7 else _core.ClosedLoopX
+        core = native()
+        cls = core.ClosedLoop7 if n == 7 else core.ClosedLoopX
         self.core = cls(admittance._core, controller._core, safety.tau_max, safety.saturated_per_joint)
         assert self.core.width == width
         self.core.bind_log(self.buffer)
