@@ -230,7 +230,7 @@ def test_non_finite_desired_motion_is_refused(backend, which):
 
 def test_kernel_cache_is_keyed_by_the_sources(tmp_path, monkeypatch):
     """Numba watches only each function's own file; the cache directory of the Numba kernels
-    still in dqadmittance.compiled (the testbed's) is keyed by a hash of every source they
+    still in dqadmittance.compiled (the model's symmetric fill) is keyed by a hash of every source they
     depend on, so an edit to any of them recompiles."""
     import dqadmittance.compiled as compiled
 
@@ -247,10 +247,10 @@ def test_kernel_cache_is_keyed_by_the_sources(tmp_path, monkeypatch):
     assert {"linalg.py", "testbed.py", "dq.py"} <= names
     assert not {"admittance.py", "inner.py", "loop.py"} & names  # the control laws are C++ now
     if compiled.CACHE_DIR is not None:  # (NUMBA_CACHE_DIR unset)
-        from dqadmittance.compiled import testbed
+        from dqadmittance.compiled import linalg
 
         assert compiled.CACHE_DIR.name == f"numba-{compiled._source_hash()}"
-        assert str(compiled.CACHE_DIR) in testbed.monitor._cache._cache_path
+        assert str(compiled.CACHE_DIR) in linalg.symmetrize_upper._cache._cache_path
 
 
 def test_admittance_state_is_a_view_of_the_core():

@@ -3,14 +3,15 @@
 The control laws run in the C++ core (:mod:`dqadmittance._core`, ``cpp/``): the admittance step
 (``_core.Admittance``), the inner loops (``_core.InnerLoop7`` / ``InnerLoopX``: TIDFL, TPID, TAC)
 and the fused control step of a trial (``_core.ClosedLoop7`` / ``ClosedLoopX``: outer loop →
-inner loop → saturation → one log row, :func:`row_layout`). The readable NumPy implementations in
+inner loop → saturation → one log row, :func:`row_layout`); the torque saturation
+(:mod:`.testbed`) and the testbed's sensor model, estimator and checks (``_core.testbed``) too. The readable NumPy implementations in
 :mod:`dqadmittance.admittance` and :mod:`dqadmittance.controllers` stay the reference
 (``backend="numpy"``); the core computes the same arithmetic and is tested equal to them to
 round-off.
 
-What is still Numba here (:func:`kernel`): the testbed's sensor and safety helpers
-(:mod:`.testbed`) and :func:`.linalg.symmetrize_upper` of the model, until the core takes them
-over. Numba kernels are compiled on first use and cached on disk (:data:`CACHE_DIR`), keyed by a
+What is still Numba here (:func:`kernel`): :func:`.linalg.symmetrize_upper` of the model and the
+kernels of :mod:`dqadmittance.robots.dq_pinocchio`, until the core computes the model terms.
+Numba kernels are compiled on first use and cached on disk (:data:`CACHE_DIR`), keyed by a
 hash of their sources and of Numba's version (Numba's own cache only notices changes to the file
 of the function it caches); stale directories are removed. ``NUMBA_CACHE_DIR``, if set, is
 respected instead.
