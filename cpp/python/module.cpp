@@ -7,5 +7,6 @@
 NB_MODULE(_core, m) {
   m.doc() = "dqadmittance's compiled control core (C++: Pinocchio, Eigen, MuJoCo's C API)";
   dqa::py::expose_version(m);
+  dqa::py::expose_control(m);
   dqa::py::expose_testbed(m);
 }
