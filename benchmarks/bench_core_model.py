@@ -28,7 +28,6 @@ from dqadmittance.robots import load_lwr4_params
 from dqadmittance.robots.core_model import model_spec, write_spec
 
 ARMATURE = 0.1
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def _time(fn, qs, dqs) -> np.ndarray:
@@ -85,9 +84,9 @@ def report(res: dict[str, tuple[float, float]], base: str) -> str:
 
 
 def run_cpp(robot: RobotModel, calls: int, rounds: int) -> str:
-    exe = next((p for p in (ROOT / "build" / "dev" / "bench_model", Path(__import__("dqadmittance").__file__).parent / "_native" / "bench_model") if p.is_file()), None)
-    if exe is None:
-        return "(bench_model not built: make core-dev)"
+    from dqadmittance.core import native_binary
+
+    exe = native_binary("bench_model")
     with tempfile.TemporaryDirectory() as tmp:
         spec = Path(tmp) / "spec.txt"
         write_spec(spec, model_spec(robot.pin_model, robot.effector_frame_id))

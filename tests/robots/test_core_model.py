@@ -5,7 +5,6 @@ and the 6-joint URDF arm; against dqrobotics on the LWR4+; J̇ against finite di
 the binding's forms (new arrays, in place, kinematics only) and refusals; and the C++
 allocation test (no heap allocation inside terms(), with a canary that must be caught)."""
 
-import os
 import subprocess
 from pathlib import Path
 
@@ -15,7 +14,7 @@ import pytest
 from dqrobotics import vec8
 
 import dqadmittance
-from dqadmittance import _core
+from dqadmittance.core import _core, native_binary
 from dqadmittance.errors import InvalidInputError
 from dqadmittance.robots import from_urdf, panda
 from dqadmittance.robots.core_model import build_core_model, model_spec, packed_size, packed_views, write_spec
@@ -249,16 +248,6 @@ def test_non_finite_input_and_refusals(robots):
             _core.RobotModelX(**{**spec, key: value})
 
 
-def _native(name):
-    """A C++ test program of the core: installed into the package's _native/ (pip install) or
-    in the developer build tree (make core-dev)."""
-    here = Path(dqadmittance.__file__).resolve().parent
-    for path in (here / "_native" / name, here.parents[1] / "build" / "dev" / name):
-        if path.is_file() and os.access(path, os.X_OK):
-            return path
-    raise AssertionError(f"C++ test program {name} not built (make core-dev, or pip install with DQA_BUILD_TESTS=ON)")
-
-
 @pytest.mark.parametrize("which", ["lwr4", "arm6"])
 def test_cpp_terms_do_not_allocate(which, robots, tmp_path):
     """cpp/tests/test_model_alloc.cpp: no malloc/new inside RobotModel<N>::terms() (malloc
@@ -269,7 +258,7 @@ def test_cpp_terms_do_not_allocate(which, robots, tmp_path):
     write_spec(spec_path, model_spec(robot.pin_model, robot.effector_frame_id))
     q, dq = _states(robot, 1, seed=35)
     x, J, J_dot, M, C, g = robot._core.terms(q[0], dq[0])
-    res = subprocess.run([str(_native("test_model_alloc")), str(spec_path), *(repr(float(v)) for v in (*q[0], *dq[0]))],
+    res = subprocess.run([str(native_binary("test_model_alloc")), str(spec_path), *(repr(float(v)) for v in (*q[0], *dq[0]))],
                          capture_output=True, text=True, timeout=120)
     print(res.stdout, res.stderr)
     assert res.returncode == 0, res.stdout + res.stderr

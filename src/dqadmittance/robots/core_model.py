@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from .. import _core
+from ..compiled import native
 from ..errors import InvalidInputError
 
 #: the core's joint type codes (dqa::JointType)
@@ -88,7 +88,8 @@ def build_core_model(model: pin.Model, frame_id: int):
     writing into one float64 vector (:func:`packed_size`, :func:`packed_views`: the fastest form
     from Python, one array argument); ``kinematics(q, dq)`` → (x_vec, J, J̇)."""
     spec = model_spec(model, frame_id)
-    cls = _core.RobotModel7 if model.nv == 7 else _core.RobotModelX
+    core = native()  # imported on first use (importing the package loads no MuJoCo)
+    cls = core.RobotModel7 if model.nv == 7 else core.RobotModelX
     try:
         return cls(**spec)
     except ValueError as exc:
