@@ -228,31 +228,6 @@ def test_non_finite_desired_motion_is_refused(backend, which):
     assert np.array_equal(adm.y, np.zeros(6))  # nothing advanced
 
 
-def test_kernel_cache_is_keyed_by_the_sources(tmp_path, monkeypatch):
-    """Numba watches only each function's own file; the cache directory of the Numba kernels
-    still in dqadmittance.compiled (the model's symmetric fill) is keyed by a hash of every source they
-    depend on, so an edit to any of them recompiles."""
-    import dqadmittance.compiled as compiled
-
-    a, b = tmp_path / "a.py", tmp_path / "b.py"
-    a.write_text("x = 1\n")
-    b.write_text("y = 2\n")
-    monkeypatch.setattr(compiled, "_SOURCES", (a, b))
-    before = compiled._source_hash()
-    b.write_text("y = 3\n")
-    assert compiled._source_hash() != before
-    assert {p.name for p in compiled._SOURCES} == {"a.py", "b.py"}
-    monkeypatch.undo()
-    names = {p.name for p in compiled._SOURCES}
-    assert {"linalg.py", "testbed.py", "dq.py"} <= names
-    assert not {"admittance.py", "inner.py", "loop.py"} & names  # the control laws are C++ now
-    if compiled.CACHE_DIR is not None:  # (NUMBA_CACHE_DIR unset)
-        from dqadmittance.compiled import linalg
-
-        assert compiled.CACHE_DIR.name == f"numba-{compiled._source_hash()}"
-        assert str(compiled.CACHE_DIR) in linalg.symmetrize_upper._cache._cache_path
-
-
 def test_admittance_state_is_a_view_of_the_core():
     """The compiled Admittance's _state and _x_c_vec are the C++ object's memory: the step
     advances them in place, a reset writes into them."""

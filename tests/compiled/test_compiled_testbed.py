@@ -1,5 +1,5 @@
 """The testbed's per-step kernels against NumPy and the documented formulas — the torque
-saturation (Numba, dqadmittance.compiled.testbed) and the C++ core's sensor model, estimator,
+saturation (the core's dqa::saturate, through dqadmittance.compiled.testbed) and the C++ core's sensor model, estimator,
 state monitor and motor limit (dqadmittance._core.testbed) — and the Safety / estimator objects
 built on them."""
 

@@ -9,22 +9,10 @@ inner loop → saturation → one log row, :func:`row_layout`); the torque satur
 (``backend="numpy"``); the core computes the same arithmetic and is tested equal to them to
 round-off.
 
-What is still Numba here (:func:`kernel`): :func:`.linalg.symmetrize_upper` of the model and the
-kernels of :mod:`dqadmittance.robots.dq_pinocchio`, until the core computes the model terms.
-Numba kernels are compiled on first use and cached on disk (:data:`CACHE_DIR`), keyed by a
-hash of their sources and of Numba's version (Numba's own cache only notices changes to the file
-of the function it caches); stale directories are removed. ``NUMBA_CACHE_DIR``, if set, is
-respected instead.
+Nothing here is Numba any more: the core replaced every kernel.
 """
 
 from __future__ import annotations
-
-import hashlib
-import os
-import shutil
-from pathlib import Path
-
-import numba
 
 BACKENDS = ("compiled", "numpy")
 
@@ -63,49 +51,3 @@ def row_layout(n: int, kind: int) -> dict[str, tuple[int, int, bool]]:
         out[name] = (at, at + size, name in ("diag_projected", "diag_bounds_valid"))
         at += size
     return out
-
-_HERE = Path(__file__).resolve().parent
-_SOURCES = (*sorted(_HERE.glob("*.py")), _HERE.parent / "dq.py")
-
-
-def _source_hash() -> str:
-    h = hashlib.sha256(numba.__version__.encode())
-    for path in _SOURCES:
-        h.update(path.name.encode())
-        h.update(path.read_bytes())
-    return h.hexdigest()[:16]
-
-
-def _cache_dir() -> Path | None:
-    if os.environ.get("NUMBA_CACHE_DIR"):
-        return None
-    name = f"numba-{_source_hash()}"
-    xdg = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "dqadmittance"
-    for root in (_HERE / "__pycache__", xdg):
-        try:
-            root.mkdir(parents=True, exist_ok=True)
-        except OSError:
-            continue
-        if not os.access(root, os.W_OK):
-            continue
-        for old in root.glob("numba-*"):  # caches of other sources: stale
-            if old.name != name:
-                shutil.rmtree(old, ignore_errors=True)
-        return root / name
-    return None  # pragma: no cover - nowhere writable: Numba's defaults
-
-
-#: where the compiled kernels are cached (None: Numba's defaults, e.g. ``NUMBA_CACHE_DIR``)
-CACHE_DIR = _cache_dir()
-
-
-def kernel(fn):
-    """``numba.njit(cache=True)`` with the cache in :data:`CACHE_DIR`."""
-    config = numba.core.config
-    saved = config.CACHE_DIR
-    if CACHE_DIR is not None:
-        config.CACHE_DIR = str(CACHE_DIR)
-    try:
-        return numba.njit(cache=True)(fn)  # the cache locator is chosen here, at decoration
-    finally:
-        config.CACHE_DIR = saved

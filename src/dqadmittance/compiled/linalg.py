@@ -1,18 +1,14 @@
-"""What is left of the Numba dense helpers: the symmetric fill of Pinocchio's upper-triangular
-mass matrix, used by :mod:`dqadmittance.model` until the core computes the model terms (the
-pseudoinverse and the products of the control laws are in the C++ core now)."""
+"""The symmetric fill of Pinocchio's upper-triangular mass matrix (``pin.crba`` from Python
+fills the upper triangle only), for :meth:`dqadmittance.model.RobotModel.mass_matrix` and the
+dqrobotics-backed model terms; the core's ``RobotModel`` does the same in C++."""
 
 from __future__ import annotations
 
-from . import kernel
+import numpy as np
 
 
-@kernel
-def symmetrize_upper(M):
-    """Copy the upper triangle of the square M onto its lower one, in place (Pinocchio's
-    ``crba`` fills the upper triangle only)."""
-    n = M.shape[0]
-    for i in range(n):
-        for j in range(i):
-            M[i, j] = M[j, i]
+def symmetrize_upper(M: np.ndarray) -> np.ndarray:
+    """Copy the upper triangle of the square M onto its lower one, in place; returns M."""
+    lower = np.tril_indices(M.shape[0], -1)
+    M[lower] = M.T[lower]
     return M

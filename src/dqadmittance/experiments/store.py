@@ -77,7 +77,6 @@ FINISHED_STATUSES = ("ok", "diverged", "safety_stop", "sensor_fault")
 
 VERSIONED_PACKAGES = (
     "dqadmittance",
-    "numba",
     "numpy",
     "scipy",
     "pandas",

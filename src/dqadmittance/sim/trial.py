@@ -514,7 +514,7 @@ def _version_table() -> tuple:
     import importlib.metadata as md
 
     out = {}
-    for pkg in ("dqadmittance", "mujoco", "pin", "dqrobotics", "numpy", "numba"):
+    for pkg in ("dqadmittance", "mujoco", "pin", "dqrobotics", "numpy"):
         try:
             out[pkg] = md.version(pkg)
         except md.PackageNotFoundError:  # pragma: no cover
