@@ -72,7 +72,8 @@ set_target_properties(_core PROPERTIES INSTALL_RPATH "${DQA_RPATH}")
 install(TARGETS _core LIBRARY DESTINATION dqadmittance)
 
 if(DQA_BUILD_TESTS)
-  file(GLOB DQA_TEST_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/cpp/tests/*.cpp")
+  file(GLOB DQA_TEST_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/cpp/tests/*.cpp"
+       "${CMAKE_CURRENT_SOURCE_DIR}/cpp/benchmarks/*.cpp")
   foreach(src ${DQA_TEST_SOURCES} ${CMAKE_CURRENT_SOURCE_DIR}/cpp/examples/closed_loop_mujoco.cpp)
     if(EXISTS "${src}")
       get_filename_component(name "${src}" NAME_WE)

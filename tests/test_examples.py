@@ -237,5 +237,8 @@ def test_notebook_tutorial_runs_without_errors(tmp_path, monkeypatch):
     # the campaign directory
     assert "9 trials: 9 ok, 0 diverged, 0 errors" in text
     assert "files: .lock, config.toml, manifest.json, metrics.csv, metrics.parquet, pairs.csv, trials" in text
-    m = re.search(rf"record max_d {NUM} == log max d {NUM}", text)
-    assert m and float(m.group(1)) == pytest.approx(float(m.group(2)), rel=1e-12)
+    assert "full rate: False" in text  # the store keeps a decimated log (the default [output])
+    m = re.search(rf"record max_d {NUM} >= max d of the stored rows {NUM}", text)
+    # the stored rows are a subset of the full-rate ones, rounded to float32
+    assert m and float(m.group(2)) <= float(m.group(1)) * (1 + 2**-23)
+    assert float(m.group(2)) == pytest.approx(float(m.group(1)), rel=1e-3)
