@@ -4,6 +4,7 @@
 
 namespace dqa::py {
 void expose_version(nanobind::module_& m);
+void expose_gains(nanobind::module_& m);
 void expose_control(nanobind::module_& m);
 void expose_testbed(nanobind::module_& m);
 void expose_model(nanobind::module_& m);

@@ -7,6 +7,7 @@
 NB_MODULE(_core, m) {
   m.doc() = "dqadmittance's compiled control core (C++: Pinocchio, Eigen, MuJoCo's C API)";
   dqa::py::expose_version(m);
+  dqa::py::expose_gains(m);
   dqa::py::expose_control(m);
   dqa::py::expose_testbed(m);
   dqa::py::expose_model(m);
