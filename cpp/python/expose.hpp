@@ -4,4 +4,5 @@
 
 namespace dqa::py {
 void expose_version(nanobind::module_& m);
+void expose_trial(nanobind::module_& m);
 }  // namespace dqa::py

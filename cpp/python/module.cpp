@@ -7,4 +7,5 @@
 NB_MODULE(_core, m) {
   m.doc() = "dqadmittance's compiled control core (C++: Pinocchio, Eigen, MuJoCo's C API)";
   dqa::py::expose_version(m);
+  dqa::py::expose_trial(m);
 }

@@ -357,13 +357,22 @@ class MujocoPlant(Plant):
         m, d = self.model, self.data
         wb, we = total_wrench(self.pushes, self._steps * self.Ts)
         mujoco.mj_kinematics(m, d)
-        R = d.site_xmat[self._site].reshape(3, 3)  # sensor (effector) frame → world
-        f = wb[:3] + R @ we[:3]
-        tq = wb[3:] + R @ we[3:]
+        # R (row-major (9,)): sensor (effector) frame → world. The rotations by MuJoCo's own
+        # mju_mulMatVec3 / mju_mulMatTVec3 (not NumPy's BLAS, whose summation order differs
+        # in the last bit), so that the compiled core's plant makes the same numbers
+        R = d.site_xmat[self._site]
+        r = np.empty(6)
+        mujoco.mju_mulMatVec3(r[:3], R, we[:3])
+        mujoco.mju_mulMatVec3(r[3:], R, we[3:])
+        f = wb[:3] + r[:3]
+        tq = wb[3:] + r[3:]
         arm = d.site_xpos[self._site] - d.xipos[self._tool]
         d.xfrc_applied[self._tool, :3] = f
         d.xfrc_applied[self._tool, 3:] = tq + np.cross(arm, f)
-        self.push_wrench = np.concatenate((R.T @ f, R.T @ tq))
+        pw = np.empty(6)
+        mujoco.mju_mulMatTVec3(pw[:3], R, f)
+        mujoco.mju_mulMatTVec3(pw[3:], R, tq)
+        self.push_wrench = pw
         self._push_step = self._steps
 
     def measure(self) -> Measurement:
@@ -442,12 +451,56 @@ class MujocoPlant(Plant):
         w = self._warnings
         if w[self._bad_lo] or w[self._bad_lo + 1] or w[self._bad_lo + 2]:
             counts = self.data.warning.number[self._bad_idx]
-            names = [mujoco.mjtWarning(int(i)).name for i, c in zip(self._bad_idx, counts) if c]
-            raise DivergenceError(f"MuJoCo warning {', '.join(names)}: the simulation is unstable", self._steps)
+            bits = sum(1 << i for i, c in enumerate(counts) if c)
+            raise DivergenceError(self.unstable_reason(bits), self._steps)
         return tau
 
     def true_state(self) -> tuple[np.ndarray, np.ndarray]:
         return self._qpos[: self.n].copy(), self._qvel[: self.n].copy()
+
+    # -- the compiled core's plant on this plant's MjModel / MjData ----------------------------
+    def core_plant(self):
+        """The MuJoCo part of this plant in the compiled core (``dqadmittance._core.MujocoPlant``,
+        ``cpp/include/dqadmittance/plant.hpp``): the same calls and arithmetic on this plant's own
+        ``model`` and ``data`` (by pointer; it keeps them alive), continuing from the current
+        state (step count, payload, whether measure()'s forward pass is current). It does the
+        MuJoCo part of :meth:`measure` (payload, pushes, the forward pass with the sensors) and
+        :meth:`apply`; the sensor model stays with the caller. After it has stepped, call
+        :meth:`adopt_core_state` before using this object again. Not with a surface (contact)."""
+        from .. import _core
+
+        if self.surface is not None:
+            raise InvalidInputError("the compiled core's plant has no contact surface; allowed: surface=None")
+        payload = None
+        if self.payload is not None:
+            payload = (int(self._pid), int(self._pgeom), float(self.payload.mass), self._payload_inertia.astype(float),
+                       int(self._k_on), int(self._k_off))
+        kinds = {"step": 0, "ramp": 1, "sine": 2, "impulse": 3}
+        pushes = np.zeros((len(self.pushes), 13))
+        for i, p in enumerate(self.pushes):
+            pushes[i, :7] = (kinds[p.kind], p.t, p.end, p.frame == "effector", p.rise or 1.0, p.freq or 1.0, p.width or 0.1)
+            pushes[i, 7:] = p.f + p.m
+        attached = -1 if self._attached is None else int(bool(self._attached))
+        return _core.MujocoPlant(
+            self.model, self.data, n=self.n, substeps=self.substeps, Ts=self.Ts, tau_max=self.tau_max, site=int(self._site),
+            tool=int(self._tool), payload=payload, pushes=pushes,
+            state=(int(self._steps), attached, bool(self._forwarded), int(self._push_step)),
+        )
+
+    def adopt_core_state(self, core) -> None:
+        """Take over the bookkeeping of a :meth:`core_plant` that stepped this plant's data."""
+        steps, attached, forwarded, push_step = core.state
+        self._steps, self._forwarded, self._push_step = int(steps), bool(forwarded), int(push_step)
+        self._attached = None if attached < 0 else bool(attached)
+        if self.pushes:
+            self.push_wrench = np.array(core.push_wrench)
+
+    @staticmethod
+    def unstable_reason(bits: int) -> str:
+        """The divergence reason of :meth:`apply` for MuJoCo warnings ``bits`` (bit i: the i-th
+        of BADQACC, BADQPOS, BADQVEL has fired), as the compiled core's plant reports them."""
+        names = [mujoco.mjtWarning(int(w)).name for i, w in enumerate(_BAD_WARNINGS) if bits >> i & 1]
+        return f"MuJoCo warning {', '.join(names)}: the simulation is unstable"
 
 
 __all__ = ["MujocoPlant", "PAYLOAD_BODY", "SENSOR_SITE", "TOOL_BODY", "testbed_extras"]
