@@ -120,6 +120,25 @@ void expose_trial(nb::module_& m) {
           nb::arg("tau"),
           "MujocoPlant.apply(tau): (status 0 ok | 1 non-finite torque | 2 unstable, the applied torque). "
           "Status 2: see unstable_warnings.")
+      .def(
+          "hold",
+          [](PyPlant& p, CArray1 tau, std::int64_t steps) {
+            const int n = p.plant.n();
+            if (static_cast<int>(tau.shape(0)) != n) throw std::invalid_argument("tau must have n values");
+            std::vector<double> in(tau.data(), tau.data() + n), out(n);
+            std::int64_t done = 0;
+            {
+              nb::gil_scoped_release release;
+              for (; done < steps; ++done) {
+                p.plant.measure();
+                if (p.plant.apply(in.data(), out.data()) != PlantStatus::Ok) break;
+              }
+            }
+            return done;
+          },
+          nb::arg("tau"), nb::arg("steps"),
+          "measure() + apply(tau) for `steps` periods in C++, the GIL released (the MuJoCo-only floor of a "
+          "trial: benchmarks/bench_trial.py); returns the periods done (fewer if the plant refused or diverged)")
       .def_prop_ro("unstable_warnings", [](const PyPlant& p) { return p.plant.unstable_warnings(); },
                    "bit i: the i-th of mjWARN_BADQACC, BADQPOS, BADQVEL has fired")
       .def_prop_ro("push_wrench", [](const PyPlant& p) { return copy_out(p.plant.push_wrench(), 6); }, nb::rv_policy::move,

@@ -86,7 +86,7 @@ class Trial {
   Trial(Plant& plant, Sensor& sensor, Guard& guard, Estimator& estimator, Model& model, Control& control,
         Monitor& monitor, const TrialBuffers& buffers)
       : plant_(plant), sensor_(sensor), guard_(guard), estimator_(estimator), model_(model), control_(control),
-        monitor_(monitor), buf_(buffers), n_(plant.n()), terms_(plant.n()), q_meas_(plant.n()), q_true_(plant.n()),
+        monitor_(monitor), buf_(buffers), n_(plant.n()), terms_(plant.n()), q_(plant.n()), dq_(plant.n()), q_meas_(plant.n()), q_true_(plant.n()),
         dq_true_(plant.n()), tau_(plant.n()), tau_out_(plant.n()), stop_q_(plant.n()), stop_dq_(plant.n()),
         stop_tau_(plant.n()) {
     zero_d_.setZero();
@@ -191,8 +191,10 @@ class Trial {
       w_meas_ = guard_.w_out();
     }
     estimator_.update(q_meas_.data());
-    const VecN<N>& q = estimator_.q();
-    const VecN<N>& dq = estimator_.dq();
+    q_ = estimator_.q();  // copies: the parts may hold another size type (VecN<Dynamic>)
+    dq_ = estimator_.dq();
+    const VecN<N>& q = q_;
+    const VecN<N>& dq = dq_;
     model_.terms(q, dq, terms_);  // a refused (non-finite) input is the control step's to report
     const Vec8 *xd, *xdd, *xddd;
     if (buf_.x_d) {
@@ -242,7 +244,7 @@ class Trial {
   TrialBuffers buf_;
   int n_;
   Terms<N> terms_;
-  VecN<N> q_meas_, q_true_, dq_true_, tau_, tau_out_, stop_q_, stop_dq_, stop_tau_;
+  VecN<N> q_, dq_, q_meas_, q_true_, dq_true_, tau_, tau_out_, stop_q_, stop_dq_, stop_tau_;
   Vec6 w_meas_ = Vec6::Zero(), stop_w_;
   Vec8 xd_, xdd_, xddd_, zero_d_, stop_x_;
   std::int64_t k_ = 0, rows_ = 0, stop_step_ = -1;
