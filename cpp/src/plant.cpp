@@ -1,5 +1,6 @@
 // The MuJoCo testbed plant (plant.hpp): the same calls and arithmetic as
-// dqadmittance.sim.mujoco_plant.MujocoPlant.
+// dqadmittance.sim.mujoco_plant.MujocoPlant (compiled with fp-contract off: no fused multiply-adds, as NumPy).
+#pragma GCC optimize("fp-contract=off")
 #include "dqadmittance/plant.hpp"
 
 #include <cmath>
