@@ -125,3 +125,22 @@ def test_core_plant_keeps_mujoco_objects_alive():
     status, _ = core.apply(np.zeros(7))
     assert status == 0 and core.state[0] == 1
     assert np.isfinite(q).all()
+
+
+@pytest.mark.parametrize("readings", [5, 1022, 1023, 1024, 3000])
+def test_core_normals_are_the_plants_own_draws(readings):
+    a = MujocoPlant("lwr4", seed=11)
+    b = MujocoPlant("lwr4", seed=11)
+    for p in (a, b):
+        p.reset(Q0)
+        for _ in range(7):
+            p.measure()
+    table = b.core_normals(readings)
+    assert table.shape == (readings + 1, 13)
+    assert np.array_equal(table[0], b._normals[b._normal_row - 1])
+    for r in range(1, readings + 1):
+        assert np.array_equal(a._next_normals(), table[r]), r
+    b.adopt_core_normals(readings)
+    assert b._normal_row == a._normal_row and np.array_equal(b._normals, a._normals)
+    assert b._rng.bit_generator.state == a._rng.bit_generator.state
+    assert np.array_equal(a._next_normals(), b._next_normals())

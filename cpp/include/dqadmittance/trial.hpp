@@ -102,6 +102,7 @@ class Trial {
     read_true_state();
     k_ = 0;
     rows_ = 0;
+    measures_ = 0;
     stop_ = TrialStop::None;
     stop_step_ = -1;
   }
@@ -118,6 +119,7 @@ class Trial {
 
   bool finished() const { return stop_ != TrialStop::None || k_ >= buf_.steps; }
   std::int64_t rows() const { return rows_; }            ///< log rows written (the trial's steps)
+  std::int64_t measures() const { return measures_; }    ///< plant readings taken (steps k ≥ 1 begun)
   TrialStop stop() const { return stop_; }
   std::int64_t stop_step() const { return stop_step_; }  ///< -1 while none
   std::int64_t saturated_steps() const { return saturated_steps_; }
@@ -183,6 +185,7 @@ class Trial {
     const std::int64_t k = k_;
     if (k) {
       plant_.measure();
+      ++measures_;
       if (buf_.push_log) std::memcpy(buf_.push_log + 6 * k, plant_.push_wrench(), 6 * sizeof(double));
       sensor_.read(plant_.data(), buf_.normals_cols ? buf_.normals + k * buf_.normals_cols : nullptr);
       const unsigned bits = guard_.read(sensor_.q().data(), sensor_.wrench().data(), k);
@@ -247,7 +250,7 @@ class Trial {
   VecN<N> q_, dq_, q_meas_, q_true_, dq_true_, tau_, tau_out_, stop_q_, stop_dq_, stop_tau_;
   Vec6 w_meas_ = Vec6::Zero(), stop_w_;
   Vec8 xd_, xdd_, xddd_, zero_d_, stop_x_;
-  std::int64_t k_ = 0, rows_ = 0, stop_step_ = -1;
+  std::int64_t k_ = 0, rows_ = 0, measures_ = 0, stop_step_ = -1;
   TrialStop stop_ = TrialStop::None;
   std::int64_t saturated_steps_ = 0, events_ = 0, held_[2] = {0, 0};
   bool last_saturated_ = false;

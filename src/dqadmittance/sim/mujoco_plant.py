@@ -495,6 +495,46 @@ class MujocoPlant(Plant):
         if self.pushes:
             self.push_wrench = np.array(core.push_wrench)
 
+    def core_normals(self, readings: int) -> np.ndarray:
+        """The standard normal draws of the last reading (row 0) and of the next ``readings``
+        (rows 1…), shape (readings + 1, draws per reading), from the plant's seeded stream as
+        :meth:`measure` would draw them (blocks of ``_NORMAL_BLOCK`` rows). The stream is put
+        back as it was; :meth:`adopt_core_normals` then advances it past what was used."""
+        k = self._n_normals
+        if not k:
+            return np.zeros((readings + 1, 0))
+        i = self._normal_row
+        if i == 0:
+            raise InvalidInputError("core_normals needs a reading first (measure() after reset())")
+        have = self._normals[i - 1 :]
+        need = readings + 1 - len(have)
+        self._saved_rng = (self._rng.bit_generator.state, self._normals, self._normal_row)
+        if need <= 0:
+            return np.ascontiguousarray(have[: readings + 1])
+        blocks = -(-need // self._NORMAL_BLOCK)
+        more = self._rng.standard_normal((blocks * self._NORMAL_BLOCK, k))  # = `blocks` block draws
+        self._rng.bit_generator.state = self._saved_rng[0]
+        return np.concatenate((have, more))[: readings + 1]
+
+    def adopt_core_normals(self, used: int) -> None:
+        """Advance the noise stream past ``used`` readings of a :meth:`core_normals` table (the
+        state :meth:`measure` would have left: the same blocks drawn, the same row next)."""
+        if not self._n_normals:
+            return
+        state, normals, row = self._saved_rng
+        self._rng.bit_generator.state = state
+        self._normals, self._normal_row = normals, row
+        left = len(normals) - row
+        if used <= left:
+            self._normal_row = row + used
+            return
+        used -= left
+        while used > 0:
+            self._normals = self._rng.standard_normal((self._NORMAL_BLOCK, self._n_normals))
+            take = min(used, self._NORMAL_BLOCK)
+            self._normal_row = take
+            used -= take
+
     @staticmethod
     def unstable_reason(bits: int) -> str:
         """The divergence reason of :meth:`apply` for MuJoCo warnings ``bits`` (bit i: the i-th
