@@ -7,4 +7,5 @@ void expose_version(nanobind::module_& m);
 void expose_trial(nanobind::module_& m);
 void expose_control(nanobind::module_& m);
 void expose_testbed(nanobind::module_& m);
+void expose_model(nanobind::module_& m);
 }  // namespace dqa::py

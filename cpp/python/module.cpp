@@ -10,4 +10,5 @@ NB_MODULE(_core, m) {
   dqa::py::expose_trial(m);
   dqa::py::expose_control(m);
   dqa::py::expose_testbed(m);
+  dqa::py::expose_model(m);
 }
