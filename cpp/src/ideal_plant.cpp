@@ -48,7 +48,7 @@ void IdealPlant<N>::set_state(std::int64_t steps, const double* q, const double*
 }
 
 template <int N>
-const VecN<N>& IdealPlant<N>::acc(const VecN<N>& q, const VecN<N>& v, const VecN<N>& tau) {
+const Eigen::VectorXd& IdealPlant<N>::acc(const VecN<N>& q, const VecN<N>& v, const VecN<N>& tau) {
   pinocchio::aba(impl_->model, impl_->data, q, v, tau, pinocchio::Convention::LOCAL);
   return impl_->data.ddq;  // a reference into Data: copied by the caller before the next call
 }

@@ -114,7 +114,7 @@ def test_fused_loop_with_dls_equals_object_loop_and_numpy_backend(monkeypatch, n
         return original(self, *args, **kwargs)
 
     monkeypatch.setattr(trial._FusedLoop, "run", run)
-    fused = run_trial(spec, on_divergence="return")
+    fused = run_trial(spec, on_divergence="return", core=False)  # the Python fused loop (the core: tests/sim)
     assert ran == ["fused"] and len(fused) > 10
     s6 = np.array([_sigma6(model.terms(q, np.zeros(7)).J) for q in fused.q])
     assert s6.max() < EPS  # the whole trial in the damped band

@@ -144,3 +144,23 @@ def test_core_normals_are_the_plants_own_draws(readings):
     assert b._normal_row == a._normal_row and np.array_equal(b._normals, a._normals)
     assert b._rng.bit_generator.state == a._rng.bit_generator.state
     assert np.array_equal(a._next_normals(), b._next_normals())
+
+
+def test_core_ideal_plant_bit_identical_to_python_ideal_plant():
+    from dqadmittance.robots.core_model import model_spec
+    from dqadmittance.sim.ideal import IdealPlant
+    from dqadmittance.sim.testbed import lwr4_model
+
+    robot = lwr4_model(armature=0.1)
+    py = IdealPlant(robot, Ts=0.005, substeps=5)
+    py.reset(Q0)
+    core = _core.IdealPlant(model_spec(robot.pin_model, robot.effector_frame_id), 0.005, 5)
+    core.set_state(0, Q0, np.zeros(7))
+    rng = np.random.default_rng(4)
+    for k in range(200):
+        tau = robot.gravity(py.true_state()[0]) + rng.normal(0, 3.0, 7)
+        py.apply(tau)
+        core.apply(tau)
+        q, dq = py.true_state()
+        assert np.array_equal(q, core.q) and np.array_equal(dq, core.dq), k
+    assert core.steps == 200 and np.abs(q - Q0).max() > 0.01

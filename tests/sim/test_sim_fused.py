@@ -1,4 +1,4 @@
-"""The fused trial loop (one compiled call per step) against the object-by-object loop and the
+"""The Python fused trial loop (one compiled call per step) against the object-by-object loop and the
 NumPy reference backend; the MuJoCo plant's reuse of measure()'s forward pass, its payload
 schedule and its block-drawn noise; the fused loop's error path."""
 
@@ -20,6 +20,13 @@ from dqadmittance.sim.trial import TrialSpec, run_trial
 NAMES = ("tidfl", "tpid", "tac")
 Q0 = np.array([0.0, 0.5, np.pi / 2, -np.pi / 2, 0.0, 0.3, 0.0])
 PAYLOAD = Payload(0.44, 0.06, t_on=0.3, t_off=0.8)
+
+
+@pytest.fixture(autouse=True)
+def python_loops_only(monkeypatch):
+    """These are the Python loops' tests: the compiled core's whole-trial loop (run_trial's
+    default, compared with the fused loop in tests/sim/test_core_trial.py) is refused here."""
+    monkeypatch.setattr(trial._CoreLoop, "refusal", staticmethod(lambda *args: "the Python loops' tests"))
 
 
 @pytest.fixture

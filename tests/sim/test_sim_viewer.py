@@ -167,6 +167,6 @@ def test_the_hot_path_is_untouched_without_on_step(monkeypatch):
         return original(self, *args, **kwargs)
 
     monkeypatch.setattr(trial._FusedLoop, "run", run)
-    run_trial(SPEC)
+    run_trial(SPEC, core=False)  # the Python fused loop (the core loop has no hook to install)
     run_trial(SPEC, on_step=lambda k, plant: None)
     assert seen == [False, True]

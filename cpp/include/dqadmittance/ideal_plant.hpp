@@ -50,7 +50,7 @@ class IdealPlant {
   const IdealPlant& data() const { return *this; }  ///< what its sensor reads
 
  private:
-  const VecN<N>& acc(const VecN<N>& q, const VecN<N>& v, const VecN<N>& tau);
+  const Eigen::VectorXd& acc(const VecN<N>& q, const VecN<N>& v, const VecN<N>& tau);  // Data::ddq
 
   struct Impl;
   std::unique_ptr<Impl> impl_;

@@ -473,8 +473,9 @@ class MujocoPlant(Plant):
         MuJoCo part of :meth:`measure` (payload, pushes, the forward pass with the sensors) and
         :meth:`apply`; the sensor model stays with the caller. After it has stepped, call
         :meth:`adopt_core_state` before using this object again. Not with a surface (contact)."""
-        from .. import _core
+        from ..compiled import native
 
+        _core = native()
         if self.surface is not None:
             raise InvalidInputError("the compiled core's plant has no contact surface; allowed: surface=None")
         payload = None

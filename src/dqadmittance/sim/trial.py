@@ -14,9 +14,15 @@ spec. Each step k (t = k Ts):
    ``plant.apply(τ)``, then the safety monitor checks the new true state; 7. log row k
    (``q_true`` of row k is the true state at t_k, before the step).
 
-For the built-in controllers steps 4–6 up to the saturation, and the log row, run as one
-call per step into the C++ core (``dqa::ClosedLoop<N>``, ``cpp/include/dqadmittance/closed_loop.hpp``;
-bit-identical to the object-by-object loop); ``run_trial(..., backend="numpy")`` runs the NumPy reference path instead.
+For the built-in controllers (compiled backend, 7 joints) the whole trial runs by default in
+one call of the C++ core (:class:`_CoreLoop`, ``dqa::Trial`` of
+``cpp/include/dqadmittance/trial.hpp``: every step above, MuJoCo's C API on the plant's own
+MjModel/MjData, the GIL released), bit-identical to the Python fused loop, in which steps 4–6
+up to the saturation and the log row run as one call per step into the C++ core
+(``dqa::ClosedLoop<N>``, ``cpp/include/dqadmittance/closed_loop.hpp``; bit-identical to the
+object-by-object loop). ``run_trial(..., core=False)`` runs the Python fused loop; the cases the
+core does not take (and why) are listed under ``core`` in :func:`run_trial`;
+``run_trial(..., backend="numpy")`` runs the NumPy reference path.
 
 A diverging trial (non-finite values, MuJoCo instability, speed beyond the bound) stops with
 :class:`~dqadmittance.errors.DivergenceError` whose ``log`` is the partial :class:`TrialLog`
@@ -52,6 +58,7 @@ from ..validation import flag, integer, positive_number, real_array, show
 from ..errors import DivergenceError, InvalidInputError, NonFiniteError, SafetyStopError, SensorFaultError, UnknownNameError
 from .estimator import BackwardDifference
 from .plant import Plant
+from .safety import _WHY as _GUARD_WHY
 from .safety import DEFAULT_SPEED_BOUND_FACTOR, Safety, SensorFault, SensorGuard, as_sensor_faults
 from . import robot_choice
 from .testbed import Payload, TestbedConfig, check_robot_name, get_preset, published_rotor_inertia, robot_model, robot_params
@@ -598,6 +605,8 @@ class _Loop:
         self.rows = 0
         self.read = None  # the sensor guard's read(meas, k), set by run_trial
         self.reference = None  # a trajectory's (X_d, Ẋ_d, Ẍ_d), each (T, 8), set by run_trial; None: x_d fixed
+        self.guard = None  # the SensorGuard (the core loop runs its C++ part), set by run_trial
+        self.push_log = None  # (T, 6) the applied pushes, row 0 set by run_trial (the core loop fills the rest)
 
     def _end_step(self, k: int, tau: np.ndarray, plant, bar) -> np.ndarray:
         """Row k is logged: apply τ, check the new true state; returns its q (row k + 1's q_true)."""
@@ -751,6 +760,163 @@ class _FusedLoop(_Loop):
         return out
 
 
+#: steps per call into the core loop between progress updates and Ctrl-C checks (~10 ms)
+_CORE_CHUNK = 400
+#: TrialStop codes of cpp/include/dqadmittance/trial.hpp
+(_STOP_NONE, _STOP_SENSOR, _STOP_BAD_INPUT, _STOP_BAD_WRENCH, _STOP_BAD_TORQUE, _STOP_PLANT_TORQUE,
+ _STOP_UNSTABLE, _STOP_STATE, _STOP_SPEED, _STOP_REFLEX) = range(10)
+
+
+def _raise_control_error(code: int, k: int, q, dq, x_vec, x_c, tau, wrench) -> None:
+    """The NonFiniteError of a refused control step, worded as the object-by-object loop."""
+    from ..compiled import BAD_INPUT, BAD_TORQUE, BAD_WRENCH
+
+    if code == BAD_WRENCH:
+        raise NonFiniteError("wrench", wrench, k)
+    if code == BAD_INPUT:
+        for what, value in (("q", q), ("x", x_vec), ("dq", dq), ("x_c", x_c)):
+            if not np.isfinite(value).all():
+                raise NonFiniteError(what, value, k)
+        raise NonFiniteError("x_c_dot or x_c_ddot", x_c, k)
+    if code == BAD_TORQUE:  # worded as InnerController.step
+        if np.isfinite(tau).all():
+            raise NonFiniteError("torque (overflow)", tau, k)
+        raise NonFiniteError("torque", tau, k)
+
+
+class _CoreLoop(_FusedLoop):
+    """The whole trial in one call of the compiled core (``cpp/include/dqadmittance/trial.hpp``):
+    plant (MuJoCo's C API on the plant's own MjModel/MjData, or the ideal plant's RK4), sensor
+    model with the plant's own seeded noise draws, guard, estimator, model terms, control step,
+    saturation, log rows and the safety monitor, with the GIL released; progress and Ctrl-C are
+    served every ``_CORE_CHUNK`` steps. The same log rows as :class:`_FusedLoop` (bit-identical,
+    tests/sim/test_core_trial.py); afterwards every Python object (plant, guard, safety,
+    estimator, admittance, controller) holds the state the Python loop would have left.
+
+    Taken by ``run_trial`` for the built-in controllers with the compiled backend, unless
+    :meth:`refusal` gives a reason to run the Python fused loop instead."""
+
+    @staticmethod
+    def refusal(controller, admittance, plant, on_step, model) -> str | None:
+        """Why this trial cannot run in the core (None: it can)."""
+        from .ideal import IdealPlant
+        from .mujoco_plant import MujocoPlant
+
+        if on_step is not None:
+            return "on_step is called from Python after every step"
+        if not _FusedLoop.handles(controller, admittance):
+            return "a custom controller or the NumPy backend (the object-by-object loop)"
+        if getattr(controller, "n", 7) != 7 or model.n != 7:
+            return "the core loop is instantiated for 7 joints"
+        if model.dq_backend != "pinocchio":
+            return "the dqrobotics DQ backend of the model terms (the core computes them through Pinocchio)"
+        if type(plant) is MujocoPlant:
+            if plant.surface is not None:
+                return "a contact surface (its contact force is read in Python)"
+            return None
+        if type(plant) is IdealPlant:
+            if plant.pushes or plant._wrench is not None:
+                return "pushes or an external wrench on the ideal plant (mapped through NumPy's BLAS)"
+            return None
+        return f"a plant of type {type(plant).__name__}"
+
+    def run(self, plant, estimator, model, x_d, meas, bar) -> None:
+        from ..compiled import native
+        from ..robots.core_model import model_spec
+        from .ideal import IdealPlant
+
+        c, a, safety, guard, T = self.controller, self.admittance, self.safety, self.guard, self.T
+        _core = native()
+        ideal = type(plant) is IdealPlant
+        if ideal:
+            core_plant = _core.IdealPlant(model_spec(plant.robot.pin_model, plant.robot.effector_frame_id), plant.Ts,
+                                          plant.substeps)
+            q, dq = plant.true_state()
+            core_plant.set_state(plant._steps, q, dq)
+            sensor, normals = None, np.zeros((T, 0))
+        else:
+            core_plant = plant.core_plant()
+            sensor = plant._sensor
+            normals = plant.core_normals(T - 1)
+        tac = c.name == "tac"
+        inner = dict(
+            kind=self.kind, Ts=c.Ts, kp=c._kp, kd=c._kd, ki=c._ki, integral_limit=c.integral_limit,
+            rcond=c._pinv_args[0], dls_epsilon=c._pinv_args[1], dls_lambda_max=c._pinv_args[2],
+            null_space_damping=c.null_space_damping, alpha=c.alpha if tac else 0.5,
+            L=c.L if tac else np.full(7, 0.1), Lambda=c.Lambda if tac else np.full(7, 10.0),
+            fig3=c._fig3 if tac else True,
+        )
+        a_hat = c.a_hat if tac else np.zeros(7)
+        adm = dict(ad=a._ad, bd=a._bd, a_low=a._a_low, m_inv=a._m_inv, state=a._state, x_c=a._x_c_vec, sign=a._sign)
+        ref = self.reference
+        progress = None
+        if bar is not None:
+            def progress(rows):
+                bar.update(rows - bar.n)
+        f = np.ascontiguousarray
+        res = _core.run_trial_loop(
+            core_plant, sensor, guard._core, estimator._core, model_spec(model.pin_model, model.effector_frame_id), adm,
+            inner, f(c.integral), f(a_hat), f(safety.tau_max), safety.saturated_per_joint, safety._monitor,
+            self.buffer, self.push_log, normals,
+            None if ref is None else f(ref[0]), None if ref is None else f(ref[1]), None if ref is None else f(ref[2]),
+            np.array(vec8(x_d), dtype=float), f(meas.q, dtype=float), f(meas.wrench, dtype=float), progress, _CORE_CHUNK,
+        )
+        # hand the state back: the Python objects as the Python loop would leave them
+        self.rows = int(res["rows"])
+        if ideal:
+            plant._q, plant._dq = core_plant.q, core_plant.dq
+            plant._steps = int(core_plant.steps)
+            plant._t = plant._steps * plant.Ts
+        else:
+            plant.adopt_core_state(core_plant)
+            plant.adopt_core_normals(int(res["measures"]))
+        a._state[:] = res["adm_state"]
+        a._x_c_vec[:] = res["adm_x_c"]
+        c.integral = np.array(res["integral"])
+        if tac:
+            c.a_hat = np.array(res["a_hat"])
+        safety.saturated_steps += int(res["saturated_steps"])
+        if self.rows:
+            safety.last_saturated = bool(res["last_saturated"])
+        guard.events += int(res["sensor_events"])
+        guard.encoder_held += int(res["encoder_held"])
+        guard.ft_held += int(res["ft_held"])
+        for step, sensor_id, ch, value, why in res["first_events"]:
+            if len(guard.first_events) < guard.MAX_LISTED:
+                shown = value if math.isfinite(value) else repr(value)
+                guard.first_events.append({"step": int(step), "sensor": ("encoder", "ft")[sensor_id], "channel": int(ch),
+                                           "value": shown, "why": _GUARD_WHY[why]})
+        stop, k = int(res["stop"]), int(res["stop_step"])
+        if stop == _STOP_NONE:
+            return
+        if stop == _STOP_SENSOR:  # the guard still holds the failing reading's event
+            _tb = _core.testbed
+            guard._handle(_tb.ENC_FAULT if res["stop_sensor"] == 0 else _tb.FT_FAULT, meas, k)
+        if stop in (_STOP_BAD_INPUT, _STOP_BAD_WRENCH, _STOP_BAD_TORQUE):
+            from ..compiled import BAD_INPUT, BAD_TORQUE, BAD_WRENCH
+
+            code = {_STOP_BAD_INPUT: BAD_INPUT, _STOP_BAD_WRENCH: BAD_WRENCH, _STOP_BAD_TORQUE: BAD_TORQUE}[stop]
+            _raise_control_error(code, k, res["stop_q"], res["stop_dq"], res["stop_x"], a._x_c_vec, res["stop_tau"],
+                                 res["stop_wrench"])
+        if stop == _STOP_PLANT_TORQUE:
+            raise DivergenceError(f"non-finite torque {np.asarray(res['stop_tau'])}", k)
+        if stop == _STOP_UNSTABLE:
+            raise DivergenceError(plant.unstable_reason(core_plant.unstable_warnings), k)
+        if stop == _STOP_STATE:
+            raise DivergenceError("non-finite joint state", k)
+        j = safety._monitor.joint
+        dq_true = res["dq_true"]
+        if stop == _STOP_SPEED:  # worded as Safety.check
+            raise DivergenceError(
+                f"joint {j + 1} speed {dq_true[j]:.3g} rad/s beyond the bound {safety.speed_bound[j]:.3g} rad/s "
+                f"({safety.speed_bound_factor:g} x the limit)",
+                k,
+            )
+        raise SafetyStopError(
+            f"speed reflex: joint {j + 1} speed {dq_true[j]:.3g} rad/s beyond its limit {safety.qd_max[j]:.3g} rad/s", k
+        )
+
+
 def run_trial(
     spec: TrialSpec,
     plant: str | Plant = "mujoco",
@@ -760,6 +926,7 @@ def run_trial(
     on_divergence: str = "raise",
     backend: str = "compiled",
     on_step: Callable[[int, Plant], Any] | None = None,
+    core: bool | None = None,
 ) -> TrialLog:
     """Run one trial (see the module docstring) and return its :class:`TrialLog`.
 
@@ -779,6 +946,17 @@ def run_trial(
         on_step: optional ``on_step(k, plant)``, called after step k's torque is applied and
             the new state checked (a live view, e.g. :mod:`dqadmittance.sim.viewer`); it must not
             change the plant's state. None (default): the loop is untouched.
+        core: where the loop runs for the built-in controllers with the compiled backend.
+            ``None`` (default): the whole trial in one call of the compiled C++ core
+            (``cpp/include/dqadmittance/trial.hpp``; bit-identical to the Python fused loop,
+            tested) wherever it applies, else the Python loop; ``False``: the Python fused loop;
+            ``True``: the core, or :class:`InvalidInputError` saying why it does not apply.
+            The core does not apply, and the Python loop runs (same results, slower), with
+            ``on_step`` (called from Python every step), a custom controller or
+            ``backend="numpy"``, a plant instance other than a plain :class:`MujocoPlant` or
+            :class:`IdealPlant`, a contact surface (its contact force is read in Python every
+            step), or pushes on the ideal plant (mapped to joint torques through NumPy's BLAS,
+            whose last bits a C++ loop cannot reproduce).
     """
     from ..admittance import Admittance
     from ..compiled import BACKENDS
@@ -789,6 +967,8 @@ def run_trial(
         raise InvalidInputError(f"on_divergence must be 'raise' or 'return', got {on_divergence!r}")
     if backend not in BACKENDS:
         raise InvalidInputError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    if core not in (None, True, False):
+        raise InvalidInputError(f"core must be None, True or False, got {core!r}")
     if on_step is not None and not callable(on_step):
         raise InvalidInputError(f"on_step must be callable as on_step(k, plant), or None; got {type(on_step).__name__}")
     if controller is not None:
@@ -854,13 +1034,20 @@ def run_trial(
 
         bar = tqdm(total=T, unit="step", desc=f"{spec.controller} {plant_name}", mininterval=0.5, leave=False)
     loop = _FusedLoop if _FusedLoop.handles(controller, admittance) else _ObjectLoop
+    refused = _CoreLoop.refusal(controller, admittance, the_plant, on_step, model)
+    if core and refused is not None:
+        raise InvalidInputError(f"core=True, but the compiled core loop does not apply: {refused}; allowed: core=None or False")
+    if core is not False and refused is None:
+        loop = _CoreLoop
     runner = loop(T, n, controller, admittance, safety)
     runner.read = guard.read
+    runner.guard = guard
     runner.reference = reference
-    push_log = None
+    runner.push_log = push_log = None
     if spec.push:  # the applied push of each step (the plant's, at its measure())
         push_log = np.zeros((T, 6))
         push_log[0] = the_plant.push_wrench
+        runner.push_log = push_log  # the core loop logs the rest itself
         guard_read = guard.read
 
         def _read_and_log_push(meas, k):
