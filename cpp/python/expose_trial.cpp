@@ -1,5 +1,12 @@
 // Bindings of the trial family: the MuJoCo plant (plant.hpp) on the mjModel / mjData of a Python
-// mujoco.MjModel / MjData (their raw pointers, `_address`), and the whole trial loop (trial.hpp).
+// mujoco.MjModel / MjData (their raw pointers, `_address`), the ideal plant (ideal_plant.hpp), and
+// the whole trial loop (trial.hpp): _core.run_trial_loop, called by dqadmittance.sim.trial._CoreLoop.
+// The testbed parts (SensorModel, SensorGuard, BackwardDifference, JointMonitor) are the very C++
+// objects the Python objects hold (the step-0 reading, the guard's good values and the monitor's
+// counters continue, and are left where the Python loop would leave them). The model terms
+// (RobotModel<7> from the exported Pinocchio model, as robots/core_model.py builds it), the
+// admittance and the inner loop are built here from the Python objects' numbers and state, and
+// their state (admittance [y; ẏ], x_c; the inner loop's ∫ and â) is handed back.
 #include <nanobind/nanobind.h>
 #include <nanobind/ndarray.h>
 #include <nanobind/stl/optional.h>
@@ -97,7 +104,6 @@ nb::ndarray<nb::numpy, double, nb::ndim<1>> copy_out(const T* p, size_t n) {
   nb::capsule owner(buf, [](void* q) noexcept { delete[] static_cast<double*>(q); });
   return nb::ndarray<nb::numpy, double, nb::ndim<1>>(buf, {n}, owner);
 }
-
 
 constexpr int Dyn = Eigen::Dynamic;
 using A1 = nb::ndarray<const double, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
