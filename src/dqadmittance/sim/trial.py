@@ -794,7 +794,9 @@ class _CoreLoop(_FusedLoop):
     estimator, admittance, controller) holds the state the Python loop would have left.
 
     Taken by ``run_trial`` for the built-in controllers with the compiled backend, unless
-    :meth:`refusal` gives a reason to run the Python fused loop instead."""
+    :meth:`refusal` gives a reason to run the Python fused loop instead. A Ctrl-C
+    (KeyboardInterrupt, raised at the next chunk boundary) abandons the trial as in the Python
+    loop, but the Python objects are then not brought up to the interrupted state."""
 
     @staticmethod
     def refusal(controller, admittance, plant, on_step, model) -> str | None:
