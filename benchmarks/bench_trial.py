@@ -3,7 +3,7 @@
     .venv/bin/python benchmarks/bench_trial.py [--duration 10] [--preset lwr4] [--rounds 5] [--no-write]
 
 Each controller runs the CLI's example trial (payload 0.44 kg attached at 1 s, removed at 6 s)
-on the MuJoCo testbed with the compiled loop (the default), TAC also with ``backend="numpy"``
+on the MuJoCo testbed with the default loop (the whole trial in the C++ core), TAC also with ``backend="numpy"``
 (the reference path); "plant alone" is ``measure()`` + ``apply(g)`` for the same number of
 steps. Every loop runs once per round, rounds interleaved, and the medians over the rounds are
 reported (the machine is shared and noisy). Prints a Markdown table and writes it, with machine
@@ -62,7 +62,7 @@ def bench(duration: float, preset: str, rounds: int = 5):
     loops = [(c, {"backend": "compiled"}) for c in ("tidfl", "tpid", "tac")] + [("tac", {"backend": "numpy"})]
     specs = {c: TrialSpec(controller=c, duration=duration, testbed=preset, payload=payload) for c in ("tidfl", "tpid", "tac")}
     t0 = time.perf_counter()
-    for c, kw in loops:  # compile or load the kernels, import everything
+    for c, kw in loops:  # import everything, touch every code path once
         _trial_wall(specs[c].replace(duration=0.05, payload=None), **kw)
     warmup = time.perf_counter() - t0
     walls: dict[str, list] = {}
@@ -92,8 +92,7 @@ def table(rows, duration: float, preset: str, warmup: float, rounds: int) -> str
     lines = [
         f"Trial of {duration:g} s simulated, preset `{preset}`, Ts = 5 ms, {cfg.integrator} at "
         f"{cfg.timestep * 1e3:g} ms, payload 0.44 kg (1 s → 6 s); {rounds} rounds, every loop once per "
-        f"round (interleaved), after a warm-up of {warmup:.1f} s (loading the compiled kernels from "
-        "Numba's cache; the first run after an install compiles them, see docs/CONTROLLERS.md):",
+        f"round (interleaved), after a warm-up of {warmup:.1f} s (imports; the core is compiled at install):",
         "",
         "| loop | real-time factor, median (min–max) | wall µs per control step, median | status |",
         "|---|---:|---:|---|",
