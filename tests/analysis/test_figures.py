@@ -175,3 +175,19 @@ def test_fig7_floor_is_half_the_smallest_d_after_the_first_second(tmp_path):
         F.save_figure = orig
     assert seen["ylim"][0] == pytest.approx(want)
     plt.close("all")
+
+
+def test_wrench_in_base_frame_equals_the_per_row_rotation():
+    """All rows at once (einsum) against quat_to_matrix row by row, on random unit poses."""
+    from dqadmittance.analysis.figures import wrench_in_base_frame
+    from dqadmittance.dq import quat_to_matrix
+
+    rng = np.random.default_rng(7)
+    r = rng.normal(size=(300, 4))
+    r /= np.linalg.norm(r, axis=1, keepdims=True)
+    x = np.hstack([r, rng.normal(size=(300, 4))])
+    w = rng.normal(size=(300, 6)) * 20
+    ref = np.array([np.concatenate([quat_to_matrix(x[k, :4]) @ w[k, :3], quat_to_matrix(x[k, :4]) @ w[k, 3:]]) for k in range(300)])
+    assert np.abs(wrench_in_base_frame(x, w) - ref).max() <= 1e-13 * np.abs(ref).max()
+    with pytest.raises(InvalidInputError, match=r"x rows \(T, 8\) and wrenches \(T, 6\)"):
+        wrench_in_base_frame(x[:, :3], w)

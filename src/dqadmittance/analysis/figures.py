@@ -139,16 +139,26 @@ def _label_grid(axes, names, units: tuple[str, str]) -> None:
 
 def wrench_in_base_frame(x_rows: np.ndarray, wrench_eff: np.ndarray) -> np.ndarray:
     """Rotate sensor-frame wrenches ``[f; m]`` (T, 6) into the base frame with the effector
-    orientation ``r = P(x)`` of each row of ``x_rows`` (T, 8): ``f_base = R(r) f``."""
-    from ..dq import quat_to_matrix
-
+    orientation ``r = P(x)`` of each row of ``x_rows`` (T, 8): ``f_base = R(r) f`` (R as
+    :func:`dqadmittance.dq.quat_to_matrix`, all rows at once)."""
     x_rows = np.asarray(x_rows, dtype=float)
     w = np.asarray(wrench_eff, dtype=float)
+    if x_rows.ndim != 2 or x_rows.shape[1] < 4 or w.ndim != 2 or w.shape[1] != 6 or x_rows.shape[0] != w.shape[0]:
+        raise InvalidInputError(f"x rows (T, 8) and wrenches (T, 6) expected, got {x_rows.shape} and {w.shape}")
+    r0, a, b, c = x_rows[:, 0], x_rows[:, 1], x_rows[:, 2], x_rows[:, 3]
+    R = np.empty((w.shape[0], 3, 3))
+    R[:, 0, 0] = 1 - 2 * (b * b + c * c)
+    R[:, 0, 1] = 2 * (a * b - r0 * c)
+    R[:, 0, 2] = 2 * (a * c + r0 * b)
+    R[:, 1, 0] = 2 * (a * b + r0 * c)
+    R[:, 1, 1] = 1 - 2 * (a * a + c * c)
+    R[:, 1, 2] = 2 * (b * c - r0 * a)
+    R[:, 2, 0] = 2 * (a * c - r0 * b)
+    R[:, 2, 1] = 2 * (b * c + r0 * a)
+    R[:, 2, 2] = 1 - 2 * (a * a + b * b)
     out = np.empty_like(w)
-    for k in range(w.shape[0]):
-        R = quat_to_matrix(x_rows[k, :4])
-        out[k, :3] = R @ w[k, :3]
-        out[k, 3:] = R @ w[k, 3:]
+    out[:, :3] = np.einsum("tij,tj->ti", R, w[:, :3])
+    out[:, 3:] = np.einsum("tij,tj->ti", R, w[:, 3:])
     return out
 
 
