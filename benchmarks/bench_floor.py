@@ -6,7 +6,7 @@ Records a TAC trial on the MuJoCo testbed (default preset ``lwr4``, payload 0.44
 6 s), then times on its states:
 
 * in C++ (``bench_floor``, built and installed with the core; cpp/benchmarks/bench_floor.cpp):
-  the FLOOR.md primitives — ``computeAllTerms``, the frame Jacobian and its time variation,
+  the floor's primitives — ``computeAllTerms``, the frame Jacobian and its time variation,
   ``computeCoriolisMatrix``, the DQ maps, ``JacobiSVD`` 8×7, ``SelfAdjointEigenSolver`` 7×7 and the
   admittance step — and the core's fused step ``RobotModel<7>::terms`` + ``ClosedLoop<7>::step``
   (TAC), every call timed, rounds interleaved;
@@ -154,7 +154,7 @@ def main(argv=None) -> int:
         f"Target: ≤ {TARGET_RATIO}× the floor with p99 ≤ 3× the median — "
         + ("met" if py_med / floor <= TARGET_RATIO and py_p99 <= 3 * py_med else "NOT met") + " from Python"
         + (", met" if fused / floor <= TARGET_RATIO and fused_p99 <= 3 * fused else ", NOT met") + " in C++.",
-        "The floor leaves out the inner law's own arithmetic (~0.3 µs in /work/shared/perf/FLOOR.md), so the ratios are conservative.",
+        "The floor leaves out the inner law's own arithmetic (~0.3 µs in the floor measured before the core existed), so the ratios are conservative.",
     ])
     print(body)
     if not args.no_write:

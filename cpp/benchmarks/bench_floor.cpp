@@ -1,5 +1,5 @@
 // The physical floor of one control step and the core's fused step, in one run on the same
-// model and states (issue 12; /work/shared/perf/FLOOR.md gives the rows).
+// model and states (issue 12: the rows of the floor measured before the core was written).
 //
 // Usage: bench_floor SPEC_FILE INPUTS_FILE [ROUNDS]
 //   SPEC_FILE:   the robot, dqadmittance.robots.core_model.write_spec (7 joints).
@@ -15,7 +15,7 @@
 //   minus its Pinocchio part is not separable, so the DQ row is kinematics() − the J̇ row);
 //   JacobiSVD of the 8×7 pose Jacobian (fixed size, full U/V); SelfAdjointEigenSolver 7×7;
 //   the admittance step alone (dqa::Admittance::step).
-//   floor = sum of their medians (the inner law's own arithmetic, ~0.3 µs in FLOOR.md, is not
+//   floor = sum of their medians (the inner law's own arithmetic, ~0.3 µs in the earlier floor, is not
 //   in it: the ratio below is conservative).
 //   fused step: RobotModel<7>::terms + ClosedLoop<7>::step (TAC), the core's whole control step.
 // Output: one line per row "name median p99", then "floor", "fused", "ratio".

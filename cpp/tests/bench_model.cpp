@@ -1,5 +1,5 @@
 // Benchmark of dqa::RobotModel<N>::terms() against the Pinocchio primitives it is made of (the
-// rows of /work/shared/perf/FLOOR.md), on the same model and states in one run.
+// rows of the floor measured before the core was written), on the same model and states in one run.
 //
 // Usage: bench_model [SPEC_FILE [CALLS [ROUNDS]]]  (spec: dqadmittance.robots.core_model.
 // write_spec; default a synthetic 7-joint arm). Random states q, q̇ uniform in ±2.5; every call
@@ -100,7 +100,7 @@ int main(int argc, char** argv) {
                     pinocchio::computeGeneralizedGravity(pm, pd, RefV(qs[k]));
                     sink = sink + pd.g(1);
                   });
-  add("computeAllTerms (FLOOR.md's first row; M, nle, J, ... no C)", [&](int k) {
+  add("computeAllTerms (the floor's first row; M, nle, J, ... no C)", [&](int k) {
                     pinocchio::computeAllTerms(pm, pd, RefV(qs[k]), RefV(dqs[k]));
                     sink = sink + pd.M(0, 6);
                   });
