@@ -39,7 +39,8 @@ def record(duration: float):
     from dqadmittance.sim.testbed import Payload
     from dqadmittance.sim.trial import TrialSpec, run_trial
 
-    spec = TrialSpec(controller="tac", duration=duration, payload=Payload(0.44, 0.06, t_on=1.0, t_off=min(6.0, 0.6 * duration)))
+    payload = Payload(0.44, 0.06, t_on=1.0, t_off=min(6.0, 0.6 * duration)) if duration > 1.7 else None
+    spec = TrialSpec(controller="tac", duration=duration, payload=payload)
     return spec, run_trial(spec)
 
 
