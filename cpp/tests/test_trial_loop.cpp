@@ -19,34 +19,10 @@
 #include "dqadmittance/plant.hpp"
 #include "dqadmittance/trial.hpp"
 
-// -- counting allocator (every malloc of the process while armed) ---------------------------
-extern "C" void* __libc_malloc(size_t);
-extern "C" void* __libc_calloc(size_t, size_t);
-extern "C" void* __libc_realloc(void*, size_t);
-extern "C" void* __libc_memalign(size_t, size_t);
-static std::atomic<long> g_allocs{0};
-static std::atomic<bool> g_armed{false};
-extern "C" void* malloc(size_t s) {
-  if (g_armed) ++g_allocs;
-  return __libc_malloc(s);
-}
-extern "C" void* calloc(size_t a, size_t b) {
-  if (g_armed) ++g_allocs;
-  return __libc_calloc(a, b);
-}
-extern "C" void* realloc(void* p, size_t s) {
-  if (g_armed) ++g_allocs;
-  return __libc_realloc(p, s);
-}
-extern "C" void* aligned_alloc(size_t a, size_t s) {
-  if (g_armed) ++g_allocs;
-  return __libc_memalign(a, s);
-}
-extern "C" int posix_memalign(void** p, size_t a, size_t s) {
-  if (g_armed) ++g_allocs;
-  *p = __libc_memalign(a, s);
-  return *p ? 0 : 12;
-}
+#include "alloc_counter.hpp"
+
+static auto& g_allocs = dqa::testing::alloc_count;
+static auto& g_armed = dqa::testing::alloc_counting;
 
 namespace {
 
