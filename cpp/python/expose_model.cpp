@@ -15,13 +15,12 @@
 
 #include "dqadmittance/model.hpp"
 #include "expose.hpp"
+#include "model_spec.hpp"
 
 namespace nb = nanobind;
 
 namespace dqa::py {
 namespace {
-
-using CArray = nb::ndarray<const double, nb::c_contig, nb::device::cpu>;
 
 void require(bool ok, const std::string& what) {
   if (!ok) throw std::invalid_argument(what);
@@ -45,6 +44,8 @@ Eigen::Matrix3d mat3(const double* p) {  // row-major 3×3
     for (int j = 0; j < 3; ++j) R(i, j) = p[3 * i + j];
   return R;
 }
+
+}  // namespace
 
 ModelSpec spec_from_arrays(const std::vector<int>& types, const CArray& axes, const CArray& rotations,
                            const CArray& translations, const CArray& masses, const CArray& levers,
@@ -85,6 +86,8 @@ ModelSpec spec_from_arrays(const std::vector<int>& types, const CArray& axes, co
   spec.effector_translation = Eigen::Map<const Vec3>(effector_translation.data());
   return spec;
 }
+
+namespace {
 
 // The model plus one Terms buffer (the in-place variant copies out of it into the caller's
 // arrays, whatever their strides).

@@ -32,6 +32,7 @@
 #include "dqadmittance/sensors.hpp"
 #include "dqadmittance/trial.hpp"
 #include "expose.hpp"
+#include "model_spec.hpp"
 
 namespace nb = nanobind;
 
@@ -108,7 +109,6 @@ nb::ndarray<nb::numpy, double, nb::ndim<1>> copy_out(const T* p, size_t n) {
 constexpr int Dyn = Eigen::Dynamic;
 using A1 = nb::ndarray<const double, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
 using A2 = nb::ndarray<const double, nb::ndim<2>, nb::c_contig, nb::device::cpu>;
-using A3 = nb::ndarray<const double, nb::ndim<3>, nb::c_contig, nb::device::cpu>;
 using W2 = nb::ndarray<double, nb::ndim<2>, nb::c_contig, nb::device::cpu>;
 using Counts = nb::ndarray<std::int64_t, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
 using Out = nb::ndarray<nb::numpy, double, nb::ndim<1>>;
@@ -140,46 +140,14 @@ void load_mat(M& dst, const A2& a, const char* what) {
     for (Eigen::Index c = 0; c < dst.cols(); ++c) dst(r, c) = a.data()[r * dst.cols() + c];
 }
 
-Eigen::Matrix3d mat3(const double* p) {
-  Eigen::Matrix3d m;
-  for (int r = 0; r < 3; ++r)
-    for (int c = 0; c < 3; ++c) m(r, c) = p[3 * r + c];
-  return m;
-}
-
 /// ModelSpec from the keyword arguments of robots.core_model.model_spec (the arrays of
-/// _core.RobotModel7, the same layout: row-major 3×3 matrices).
+/// _core.RobotModel7; spec_from_arrays checks their shapes).
 ModelSpec model_spec(const nb::dict& kw) {
-  const auto types = nb::cast<std::vector<int>>(kw["joint_types"]);
-  const size_t n = types.size();
-  const A2 axes = nb::cast<A2>(kw["axes"]), translations = nb::cast<A2>(kw["translations"]),
-           levers = nb::cast<A2>(kw["levers"]);
-  const A3 rotations = nb::cast<A3>(kw["rotations"]), inertias = nb::cast<A3>(kw["inertias"]);
-  const A1 masses = nb::cast<A1>(kw["masses"]), armature = nb::cast<A1>(kw["armature"]),
-           gravity = nb::cast<A1>(kw["gravity"]), eff_t = nb::cast<A1>(kw["effector_translation"]);
-  const A2 eff_r = nb::cast<A2>(kw["effector_rotation"]);
-  need(axes.shape(0) == n && translations.shape(0) == n && levers.shape(0) == n && rotations.shape(0) == n &&
-           inertias.shape(0) == n && masses.shape(0) == n && armature.shape(0) == n,
-       "model spec: one row per joint");
-  ModelSpec spec;
-  spec.joints.resize(n);
-  for (size_t i = 0; i < n; ++i) {
-    JointSpec& j = spec.joints[i];
-    need(types[i] >= 0 && types[i] <= 3, "model spec: bad joint type");
-    j.type = static_cast<JointType>(types[i]);
-    j.axis = Eigen::Map<const Vec3>(axes.data() + 3 * i);
-    j.rotation = mat3(rotations.data() + 9 * i);
-    j.translation = Eigen::Map<const Vec3>(translations.data() + 3 * i);
-    j.mass = masses.data()[i];
-    j.lever = Eigen::Map<const Vec3>(levers.data() + 3 * i);
-    j.inertia = mat3(inertias.data() + 9 * i);
-    j.armature = armature.data()[i];
-  }
-  spec.gravity = Eigen::Map<const Vec3>(gravity.data());
-  spec.effector_rotation = mat3(eff_r.data());
-  spec.effector_translation = Eigen::Map<const Vec3>(eff_t.data());
-  if (kw.contains("name")) spec.name = nb::cast<std::string>(kw["name"]);
-  return spec;
+  auto arr = [&](const char* key) { return nb::cast<CArray>(kw[key]); };
+  return spec_from_arrays(nb::cast<std::vector<int>>(kw["joint_types"]), arr("axes"), arr("rotations"),
+                          arr("translations"), arr("masses"), arr("levers"), arr("inertias"), arr("armature"),
+                          arr("gravity"), arr("effector_rotation"), arr("effector_translation"), {},
+                          kw.contains("name") ? nb::cast<std::string>(kw["name"]) : std::string("arm"));
 }
 
 /// The ideal plant with the model it integrates (the plant's robot and armature).

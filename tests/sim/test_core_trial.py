@@ -33,21 +33,6 @@ PUSHES = (
 )
 
 
-@pytest.fixture
-def loops_run(monkeypatch):
-    """Which loop class ran each trial ("core", "fused" or "object")."""
-    ran = []
-    for cls, label in ((trial._CoreLoop, "core"), (trial._FusedLoop, "fused"), (trial._ObjectLoop, "object")):
-        original = cls.__dict__["run"]
-
-        def run(self, *args, _original=original, _label=label, **kwargs):
-            ran.append(_label)
-            return _original(self, *args, **kwargs)
-
-        monkeypatch.setattr(cls, "run", run)
-    return ran
-
-
 def _max_diff(a, b) -> float:
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     both = np.isfinite(a) & np.isfinite(b)

@@ -29,21 +29,6 @@ def python_loops_only(monkeypatch):
     monkeypatch.setattr(trial._CoreLoop, "refusal", staticmethod(lambda *args: "the Python loops' tests"))
 
 
-@pytest.fixture
-def loops_run(monkeypatch):
-    """Records which loop class ran each trial ("fused" or "object")."""
-    ran = []
-    for cls, label in ((trial._FusedLoop, "fused"), (trial._ObjectLoop, "object")):
-        original = cls.__dict__["run"]
-
-        def run(self, *args, _original=original, _label=label, **kwargs):
-            ran.append(_label)
-            return _original(self, *args, **kwargs)
-
-        monkeypatch.setattr(cls, "run", run)
-    return ran
-
-
 def _object_loop_trial(monkeypatch, spec, **kwargs):
     """The same trial through _ObjectLoop (the fused loop refused for this call)."""
     with monkeypatch.context() as m:

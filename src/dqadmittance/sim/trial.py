@@ -699,18 +699,23 @@ class _FusedLoop(_Loop):
         )
 
     def __init__(self, T: int, n: int, controller, admittance, safety):
-        from ..compiled import KINDS, native, row_layout
+        from ..compiled import native
 
-        super().__init__(T, n, controller, admittance, safety)
-        self.kind = KINDS[controller.name]
-        self.layout = row_layout(n, self.kind)
-        width = max(stop for _, stop, _ in self.layout.values())
-        self.buffer = np.empty((T, width))
+        self._init_rows(T, n, controller, admittance, safety)
         core = native()
         cls = core.ClosedLoop7 if n == 7 else core.ClosedLoopX
         self.core = cls(admittance._core, controller._core, safety.tau_max, safety.saturated_per_joint)
-        assert self.core.width == width
+        assert self.core.width == self.buffer.shape[1]
         self.core.bind_log(self.buffer)
+
+    def _init_rows(self, T: int, n: int, controller, admittance, safety) -> None:
+        """The parts, the row layout of the controller's kind and the (T, width) log rows."""
+        from ..compiled import KINDS, row_layout
+
+        _Loop.__init__(self, T, n, controller, admittance, safety)
+        self.kind = KINDS[controller.name]
+        self.layout = row_layout(n, self.kind)
+        self.buffer = np.empty((T, max(stop for _, stop, _ in self.layout.values())))
 
     def run(self, plant, estimator, model, x_d, meas, bar) -> None:
         from ..compiled import BAD_INPUT, BAD_TORQUE, BAD_WRENCH
@@ -797,6 +802,9 @@ class _CoreLoop(_FusedLoop):
     :meth:`refusal` gives a reason to run the Python fused loop instead. A Ctrl-C
     (KeyboardInterrupt, raised at the next chunk boundary) abandons the trial as in the Python
     loop, but the Python objects are then not brought up to the interrupted state."""
+
+    def __init__(self, T: int, n: int, controller, admittance, safety):
+        self._init_rows(T, n, controller, admittance, safety)  # the core builds its own control step
 
     @staticmethod
     def refusal(controller, admittance, plant, on_step, model) -> str | None:
