@@ -18,6 +18,7 @@ function returns NaN.
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Literal
@@ -270,7 +271,12 @@ def welch_t_test(a: ArrayLike, b: ArrayLike) -> TestResult:
             "a, b: data are essentially constant (both samples have zero variance); "
             "the Welch t-test needs variation in at least one sample"
         )
-    res = _st.ttest_ind(x, y, equal_var=False)
+    with warnings.catch_warnings():
+        if np.ptp(x) == 0.0 or np.ptp(y) == 0.0:
+            # One sample is exactly constant: its variance term is exactly 0 (as in R), and
+            # SciPy's "precision loss in moment calculation" warning about it is spurious.
+            warnings.filterwarnings("ignore", message="Precision loss occurred", category=RuntimeWarning)
+        res = _st.ttest_ind(x, y, equal_var=False)
     ci = res.confidence_interval(confidence_level=0.95)
     with np.errstate(over="ignore"):
         lo, hi = float(np.ldexp(ci.low, exp2)), float(np.ldexp(ci.high, exp2))

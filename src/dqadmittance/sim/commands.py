@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import argparse
 import ast
+import math
 import sys
 from pathlib import Path
 
@@ -205,6 +206,11 @@ def _trajectory(args: argparse.Namespace, q_d):
     if kind is None:
         return None
     start = 0.0 if args.move_start is None else args.move_start
+    if math.isfinite(start) and math.isfinite(args.duration) and start >= args.duration:
+        raise InvalidInputError(
+            f"--move-start {start:g} s is not before the end of the trial (--duration {args.duration:g} s): the "
+            f"{kind} motion would never start; allowed: --move-start < --duration"
+        )
     if kind == "minjerk":
         if q_d is None:
             raise InvalidInputError("--trajectory minjerk needs a goal: --target-q or --target-offset")

@@ -295,7 +295,20 @@ class TrialSpec:
         if self.trajectory is not None:
             if self.q_d is not None or self.x_d is not None:
                 raise InvalidInputError("give a trajectory or a constant target (q_d / x_d), not both")
-            object.__setattr__(self, "trajectory", trajectory_from_dict(self.trajectory))
+            traj = trajectory_from_dict(self.trajectory)
+            start = getattr(traj, "t_start", None)
+            if start is not None and start >= self.duration:
+                raise InvalidInputError(
+                    f"{traj.kind} trajectory starting at t_start = {start:g} s is not before the end of the trial "
+                    f"(duration {self.duration:g} s): it would never move; allowed: t_start < duration"
+                )
+            late = [t for t, _ in getattr(traj, "points", ()) if t > self.duration]
+            if late:
+                raise InvalidInputError(
+                    f"waypoint at t = {late[0]:g} s is after the end of the trial (duration {self.duration:g} s): "
+                    "it would never be reached; allowed: waypoint times <= duration"
+                )
+            object.__setattr__(self, "trajectory", traj)
         pushes = as_pushes(self.push)
         for p in pushes:
             if p.t >= self.duration:
