@@ -213,12 +213,18 @@ def test_ctrl_c_interrupts_a_core_trial_quickly():
         fired.append(time.perf_counter())
         os.kill(os.getpid(), signal.SIGINT)
 
-    timer = threading.Timer(0.5, interrupt)
-    timer.start()
-    t0 = time.perf_counter()
-    with pytest.raises(KeyboardInterrupt):
-        run_trial(spec)
-    timer.join()
+    # Ctrl-C must raise KeyboardInterrupt here even where the suite was started with SIGINT
+    # ignored (nohup, a background job): this test sets its own handler and restores the old one.
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        timer = threading.Timer(0.5, interrupt)
+        timer.start()
+        t0 = time.perf_counter()
+        with pytest.raises(KeyboardInterrupt):
+            run_trial(spec)
+        timer.join()
+    finally:
+        signal.signal(signal.SIGINT, previous)
     late = time.perf_counter() - fired[0]
     assert time.perf_counter() - t0 < 30.0
     assert late < 0.5, late  # within a fraction of a second (one chunk of steps)
