@@ -15,6 +15,18 @@ pairs: Cochran's Q over all controllers and the exact McNemar test per pair of c
 use the pairs where every controller has a *decided* outcome (ok / diverged / safety_stop);
 a pair with a sensor fault or an unfinished trial is left out of the tests and named.
 
+Injected faults are not outcomes
+--------------------------------
+A trial whose spec scheduled a sensor fault (``campaign.sensor_faults``; the record's
+``fault_injected: true``, a ``fault_injected`` column here: :func:`label_fault_injected`) was
+corrupted by the bench, not by its controller, whatever its ``status`` says.  Its *pair* is left
+out of the whole controller comparison, with every controller's trial on it: the failure counts
+(:func:`failure_table`: ``trials`` counts the pairs compared; a ``fault_injected`` column, only
+when there are such trials, counts each controller's), the failure tests, the complete pairs,
+the paired statistics and the claims.  :func:`fault_injected_table` lists those trials with
+their faults and outcome (status and reason).  A frame without the column, or with no trial
+labelled, is analysed exactly as before.
+
 Complete pairs
 --------------
 Every metric statistic (the paper's tables and the paired analysis) uses the *complete pairs*:
@@ -79,6 +91,7 @@ import math
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -100,8 +113,13 @@ __all__ = [
     "cochrans_q",
     "complete_pairs",
     "evaluate_claims",
+    "FAULT_INJECTED",
+    "describe_faults",
     "failure_table",
     "failure_tests",
+    "fault_injected_pairs",
+    "fault_injected_table",
+    "label_fault_injected",
     "hedges_gz",
     "mcnemar_exact",
     "paired_comparison",
@@ -117,6 +135,9 @@ FAILURE_STATUSES: tuple[str, ...] = ("diverged", "safety_stop")
 SEPARATE_STATUSES: tuple[str, ...] = ("sensor_fault",)
 _DECIDED = (OK_STATUS, *FAILURE_STATUSES)
 _LABEL = {"tidfl": "TIDFL", "tpid": "TPID", "tac": "TAC"}
+#: The column (and record key) that marks a trial with faults injected by the bench.
+FAULT_INJECTED = "fault_injected"
+_FT = ("fx", "fy", "fz", "mx", "my", "mz")
 
 
 def _lab(c: str) -> str:
@@ -143,11 +164,23 @@ def _frame(df: pd.DataFrame) -> pd.DataFrame:
     out["reason"] = out["reason"].fillna("").astype(str)
     if out["pair"].isna().any():
         raise InvalidInputError("metrics frame has rows without a pair index")
+    if FAULT_INJECTED in out.columns:
+        out[FAULT_INJECTED] = [_flag(v) for v in out[FAULT_INJECTED]]
     dup = out.duplicated(["controller", "pair"], keep=False)
     if dup.any():
         d = out.loc[dup, ["controller", "pair"]].drop_duplicates().values.tolist()
         raise InvalidInputError(f"more than one trial per (controller, pair): {d[:5]}")
     return out
+
+
+def _flag(v: Any) -> bool:
+    """A ``fault_injected`` cell as a bool (NaN / missing: False; ``"true"`` from a CSV: True)."""
+    if isinstance(v, str):
+        return v.strip().lower() == "true"
+    try:
+        return bool(v) and v == v
+    except (TypeError, ValueError):
+        return False
 
 
 def _controllers(df: pd.DataFrame, controllers: Sequence[str] | None) -> tuple[str, ...]:
@@ -156,6 +189,83 @@ def _controllers(df: pd.DataFrame, controllers: Sequence[str] | None) -> tuple[s
     present = list(dict.fromkeys(df["controller"]))
     known = [c for c in CONTROLLERS if c in present]
     return tuple(known + sorted(c for c in present if c not in CONTROLLERS))
+
+
+# ------------------------------------------------------------------------------------------
+# injected faults: out of the comparison
+
+
+def describe_faults(faults: Any) -> str:
+    """Sensor faults (``SensorFault`` dicts) as text, e.g. ``"ft_bias_step fz +20 N from 0.5 s
+    to the end"``; a string is returned as it is."""
+    if isinstance(faults, str):
+        return faults
+    if not isinstance(faults, (list, tuple)):
+        return ""
+    out = []
+    for f in faults:
+        if not isinstance(f, dict):
+            out.append(str(f))
+            continue
+        kind, ch, mag = str(f.get("kind", "?")), f.get("channel"), float(f.get("magnitude") or 0.0)
+        if kind.startswith("ft_"):
+            where = "all F/T channels" if ch is None else _FT[int(ch)]
+            unit = "N or N m" if ch is None else ("N" if int(ch) < 3 else "N m")
+        else:
+            where = "all joints" if ch is None else f"joint {int(ch) + 1}"
+            unit = "rad"
+        d = f.get("duration")
+        out.append(f"{kind} {where}" + (f" {mag:+g} {unit}" if mag else "") + f" from {float(f.get('time', 0.0)):g} s "
+                   + ("to the end" if d is None else f"for {float(d):g} s"))
+    return "; ".join(out)
+
+
+def label_fault_injected(df: pd.DataFrame, records: Sequence[dict]) -> pd.DataFrame:
+    """The metrics frame with the label of the records (by ``id``): columns ``fault_injected``
+    (bool) and ``sensor_faults`` (:func:`describe_faults`), added only when some record has
+    ``fault_injected: true`` (otherwise ``df`` itself: a campaign without faults is unchanged)."""
+    labelled = {r.get("id"): r for r in records if isinstance(r, dict) and r.get(FAULT_INJECTED) is True}
+    if not labelled or "id" not in df.columns:
+        return df
+    out = df.copy()
+    out[FAULT_INJECTED] = [i in labelled for i in out["id"]]
+    out["sensor_faults"] = [describe_faults(labelled[i].get("sensor_faults")) if i in labelled else "" for i in out["id"]]
+    return out
+
+
+def fault_injected_pairs(df: pd.DataFrame) -> list[int]:
+    """The pairs with at least one trial labelled ``fault_injected`` (left out of the comparison)."""
+    d = _frame(df)
+    if FAULT_INJECTED not in d.columns:
+        return []
+    return sorted(set(int(p) for p in d.loc[d[FAULT_INJECTED], "pair"]))
+
+
+def _comparison(d: pd.DataFrame) -> pd.DataFrame:
+    """``d`` (a :func:`_frame`) without the pairs that have an injected fault."""
+    if FAULT_INJECTED not in d.columns or not d[FAULT_INJECTED].any():
+        return d
+    bad = set(d.loc[d[FAULT_INJECTED], "pair"])
+    return d[~d["pair"].isin(bad)]
+
+
+def fault_injected_table(df: pd.DataFrame) -> pd.DataFrame:
+    """One row per trial with injected faults: ``trial, controller, pair, faults, outcome``
+    (its status: what happened, not a controller outcome) and ``reason``; empty without such
+    trials."""
+    cols = ["trial", "controller", "pair", "faults", "outcome", "reason"]
+    d = _frame(df)
+    if FAULT_INJECTED not in d.columns:
+        return pd.DataFrame(columns=cols)
+    rows = [{"trial": str(r["id"]) if pd.notna(r.get("id")) else "", "controller": r["controller"], "pair": int(r["pair"]),
+             "faults": str(r["sensor_faults"]) if pd.notna(r.get("sensor_faults")) else "",
+             "outcome": r["status"], "reason": r["reason"]} for _, r in d[d[FAULT_INJECTED]].iterrows()]
+    rows.sort(key=lambda r: (r["pair"], _order_key(r["controller"])))
+    return pd.DataFrame(rows, columns=cols)
+
+
+def _order_key(c: str) -> int:
+    return CONTROLLERS.index(c) if c in CONTROLLERS else len(CONTROLLERS)
 
 
 # ------------------------------------------------------------------------------------------
@@ -172,10 +282,15 @@ def failure_table(df: pd.DataFrame, *, controllers: Sequence[str] | None = None,
         controllers: the controllers, in order (default: tidfl, tpid, tac as present).
         pairs: the expected pairs (default: every pair in ``df``); a missing trial counts as
             not finished.
+
+    The pairs with an injected fault are left out (module docstring); where there are any, a
+    last column ``fault_injected`` counts each controller's trials with injected faults.
     """
-    d = _frame(df)
-    ctrls = _controllers(d, controllers)
-    all_pairs = sorted(set(int(p) for p in (d["pair"] if pairs is None else pairs)))
+    full = _frame(df)
+    ctrls = _controllers(full, controllers)
+    injected = set(fault_injected_pairs(full))
+    d = _comparison(full)
+    all_pairs = sorted(set(int(p) for p in (full["pair"] if pairs is None else pairs)) - injected)
     rows = []
     for c in ctrls:
         g = d[d["controller"] == c]
@@ -204,6 +319,8 @@ def failure_table(df: pd.DataFrame, *, controllers: Sequence[str] | None = None,
                 "reasons": "; ".join(reasons),
             }
         )
+        if injected:
+            rows[-1]["fault_injected"] = int(((full["controller"] == c) & full[FAULT_INJECTED]).sum())
     return pd.DataFrame(rows)
 
 
@@ -305,10 +422,13 @@ def failure_tests(df: pd.DataFrame, *, controllers: Sequence[str] | None = None)
     Columns: ``test, a, b, n_pairs, n_a_only, n_b_only, rate_a, rate_b, difference, ci_low,
     ci_high, statistic, df, p_value, p_holm, p_bonferroni, note`` (Cochran's row has
     ``a = "all"``).  The pairs left out (a sensor fault or an unfinished trial) are named in
-    the Cochran row's note.
+    the Cochran row's note; the pairs with an injected fault are left out before (module
+    docstring) and named there too.
     """
     d = _frame(df)
     ctrls = _controllers(d, controllers)
+    injected = fault_injected_pairs(d)
+    d = _comparison(d)
     x, left_out = _failure_matrix(d, ctrls)
     n = len(x)
     rows = []
@@ -317,7 +437,9 @@ def failure_tests(df: pd.DataFrame, *, controllers: Sequence[str] | None = None)
         qnote = "no pair with a decided outcome for every controller"
     else:
         q, qdf, qp, qnote = cochrans_q(x.to_numpy())
-    notes = [s for s in (qnote, ("pairs left out: " + "; ".join(left_out)) if left_out else "") if s]
+    notes = [s for s in (qnote, ("pairs left out: " + "; ".join(left_out)) if left_out else "",
+                         ("pairs with injected faults left out (not controller failures): " + ", ".join(map(str, injected)))
+                         if injected else "") if s]
     rows.append(
         {"test": "Cochran's Q", "a": "all", "b": "", "n_pairs": n, "n_a_only": math.nan, "n_b_only": math.nan,
          "rate_a": math.nan, "rate_b": math.nan, "difference": math.nan, "ci_low": math.nan, "ci_high": math.nan,
@@ -358,9 +480,11 @@ def complete_pairs(
     """The rows of the pairs where every controller finished ``"ok"`` with finite ``metrics``,
     and a table of what was excluded: one row per (pair, controller) that made its pair
     incomplete, with its trial ``id`` (if ``df`` has one), ``status`` and ``reason`` (``"not finished"`` for a missing trial,
-    ``"metrics missing"`` for an ok trial with a non-finite metric)."""
+    ``"metrics missing"`` for an ok trial with a non-finite metric).  The pairs with an injected
+    fault are in neither (module docstring: :func:`fault_injected_table` lists them)."""
     d = _frame(df)
     ctrls = _controllers(d, controllers)
+    d = _comparison(d)
     d = d[d["controller"].isin(ctrls)]
     metrics = [m for m in metrics if m in d.columns]
     excluded = []
@@ -748,6 +872,7 @@ def evaluate_claims(
         raise InvalidInputError(f"min_pairs must be an integer >= 2, got {min_pairs!r}")
     d = _frame(df)
     ctrls = _controllers(d, None)
+    d = _comparison(d)  # no pair with an injected fault (module docstring)
     metric_claims = [c for c in claims if c.direction in ("a > b", "a < b", "a ≠ b", "a ≈ b")]
     metrics = list(dict.fromkeys(c.metric for c in metric_claims))
     comps = [ab for ab in COMPARISONS if ab[0] in ctrls and ab[1] in ctrls]

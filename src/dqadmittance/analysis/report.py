@@ -195,11 +195,21 @@ class ReportSection:
 
 
 def failures_section(analysis: Any) -> ReportSection:
-    """"Failures": per controller counts and reasons, Cochran's Q and exact McNemar, and the
-    pairs excluded from the paper's tables (``analysis``: a
+    """"Failures": per controller counts and reasons, Cochran's Q and exact McNemar, the
+    pairs excluded from the paper's tables and, where there are any, the trials with injected
+    sensor faults, which are not counted (``analysis``: a
     :class:`~dqadmittance.analysis.tables.CampaignAnalysis`)."""
     ft = analysis.failures
     bullets = []
+    injected = getattr(analysis, "fault_injected", None)
+    n_injected = 0 if injected is None else len(injected)
+    if n_injected:
+        outcomes = injected["outcome"].value_counts().sort_index()
+        bullets.append(
+            f"{n_injected} trials with injected faults: {', '.join(f'{n} {s}' for s, n in outcomes.items())} "
+            f"(not counted as controller failures; their {analysis.n_fault_injected_pairs} pairs are left out of the comparison, "
+            "table fault_injected)"
+        )
     for r in ft.itertuples():
         bullets.append(
             f"{r.controller.upper()}: {r.failures} controller failures of {r.trials} pairs "
@@ -222,6 +232,14 @@ def failures_section(analysis: Any) -> ReportSection:
         f"The paper's Tables 2-4 and the paired analysis use the complete pairs (every controller 'ok'): "
         f"{analysis.n_complete} of {analysis.n_pairs} pairs; the excluded pairs are listed below.",
     )
+    if n_injected:
+        paras += (
+            "Injected faults: a trial whose spec scheduled a sensor fault (campaign.sensor_faults) was corrupted by the bench, "
+            "not by its controller — on a robot such readings cannot be told from real ones, here they were injected. Such a "
+            "trial keeps its status (what happened) but is classified 'fault injected': its pair is left out of the whole "
+            "controller comparison (the counts and tests above, the paper's tables, the paired analysis and the claims), and "
+            "it is listed in the table fault_injected with its faults and outcome.",
+        )
     return ReportSection("Failures", paras, tuple(bullets), analysis.failure_tables(), before_tables=True)
 
 

@@ -136,7 +136,8 @@ def claim_summary(claims: pd.DataFrame) -> pd.DataFrame:
 
 
 def failure_counts(study) -> pd.DataFrame:
-    """Per point and controller: trials, ok, diverged, safety stops, sensor faults, not finished."""
+    """Per point and controller: trials, ok, diverged, safety stops, sensor faults, not finished
+    (and, where a point has any, the trials with injected faults, left out with their pairs)."""
     from ..experiments.study import point_frames
     from .claims import failure_table
 
@@ -148,7 +149,10 @@ def failure_counts(study) -> pd.DataFrame:
         ft = failure_table(frames[p.id], pairs=[q.index for q in p.pairs])
         ft.insert(0, "point", p.label)
         rows.append(ft)
-    return pd.concat(rows, ignore_index=True) if rows else pd.DataFrame()
+    out = pd.concat(rows, ignore_index=True) if rows else pd.DataFrame()
+    if "fault_injected" in out.columns:  # a point without injected faults has none
+        out["fault_injected"] = out["fault_injected"].fillna(0).astype(int)
+    return out
 
 
 _N_MAX = 100000

@@ -738,7 +738,10 @@ class CampaignAnalysis:
 
     ``result`` holds the paper's Tables 1-4 on the complete pairs (``None`` with a note when
     they cannot be computed); the other frames are the additions (see
-    :mod:`dqadmittance.analysis.claims`).
+    :mod:`dqadmittance.analysis.claims`).  ``fault_injected`` lists the trials with sensor
+    faults injected by the bench (:func:`~dqadmittance.analysis.claims.fault_injected_table`);
+    their ``n_fault_injected_pairs`` pairs are in none of the other frames and not in
+    ``n_pairs`` (the pairs of the controller comparison).
     """
 
     result: TablesResult | None
@@ -752,8 +755,21 @@ class CampaignAnalysis:
     n_pairs: int
     n_complete: int
     notes: tuple[str, ...] = field(default_factory=tuple)
+    fault_injected: pd.DataFrame = field(default_factory=lambda: pd.DataFrame(columns=["trial", "controller", "pair", "faults", "outcome", "reason"]))
+    n_fault_injected_pairs: int = 0
 
     def failure_tables(self) -> dict[str, Table]:
+        """The failures, their tests, the excluded pairs and — only where there are any — the
+        trials with injected faults (``fault_injected``)."""
+        injected = {}
+        if len(self.fault_injected):
+            injected["fault_injected"] = Table(
+                "fault_injected",
+                f"Fault injected: {len(self.fault_injected)} trials with sensor faults injected by the bench, on "
+                f"{self.n_fault_injected_pairs} pairs left out of the controller comparison (not controller failures; "
+                "outcome = the trial's status)",
+                self.fault_injected,
+            )
         return {
             "failures": Table("failures", "Failures per controller (diverged / safety_stop; sensor_fault and not finished listed separately)", self.failures),
             "failure_tests": Table(
@@ -766,6 +782,7 @@ class CampaignAnalysis:
                 f"Pairs excluded from the paper's tables ({self.n_pairs - self.n_complete} of {self.n_pairs}): who made each pair incomplete",
                 self.excluded,
             ),
+            **injected,
         }
 
     def paired_tables(self) -> dict[str, Table]:
@@ -815,11 +832,20 @@ def campaign_analysis(
     Args:
         df: the campaign's metrics frame, one row per trial (``controller, pair, status,
             reason`` and the metric columns; unfinished trials may be rows with status
-            ``"error"``).
+            ``"error"``; a ``fault_injected`` column marks the trials with injected sensor
+            faults, whose pairs are left out of every comparison: :mod:`.claims`).
         seed, n_boot: the bootstrap's seed and resamples (:mod:`.claims`).
         alpha: α_analysis of the paper (α_adj = α/3 for its tables) and the level of the claims.
     """
-    from .claims import complete_pairs, evaluate_claims, failure_table, failure_tests, paired_long
+    from .claims import (
+        complete_pairs,
+        evaluate_claims,
+        failure_table,
+        failure_tests,
+        fault_injected_pairs,
+        fault_injected_table,
+        paired_long,
+    )
     from .metrics import ADDED_METRICS
 
     if not isinstance(df, pd.DataFrame):
@@ -827,9 +853,21 @@ def campaign_analysis(
     d = df[df["controller"].astype(str).str.lower().isin(controllers)].copy()
     metric_cols = [m for m in METRIC_NAMES if m in d.columns]
     complete, excluded = complete_pairs(d, metric_cols, controllers=controllers)
-    n_pairs = int(d["pair"].nunique())
+    injected = fault_injected_table(d)
+    injected_pairs = fault_injected_pairs(d)
+    n_pairs = int(d["pair"].nunique()) - len(injected_pairs)
     n_complete = int(complete["pair"].nunique()) if len(complete) else 0
     notes: list[str] = []
+    if len(injected):
+        outcomes = injected["outcome"].value_counts().sort_index()
+        others = int(d["pair"].isin(injected_pairs).sum()) - len(injected)
+        notes.append(
+            f"{len(injected)} trials with injected faults ({', '.join(f'{n} {s}' for s, n in outcomes.items())}) on "
+            f"{len(injected_pairs)} pairs: not counted as controller failures; these pairs are left out of the controller "
+            "comparison (failure counts and tests, the paper's tables, the paired analysis, the claims)"
+            + (f" with the {others} trials without a fault on them" if others else "")
+            + "; the trials are listed in the table fault_injected."
+        )
     if len(excluded):
         why = "; ".join(f"pair {r.pair}: {CONTROLLER_LABELS.get(r.controller, r.controller)}"
                         + (f" ({r.id})" if r.id else "") + f" {r.status}"
@@ -860,4 +898,6 @@ def campaign_analysis(
         n_pairs=n_pairs,
         n_complete=n_complete,
         notes=tuple(notes),
+        fault_injected=injected,
+        n_fault_injected_pairs=len(injected_pairs),
     )

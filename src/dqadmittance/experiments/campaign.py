@@ -12,6 +12,15 @@ the order of execution, and raising ``trials_per_start`` keeps the earlier pairs
 Common random numbers.  The trial list is controller × pair; every controller gets the same
 pair and the same plant-noise seed (``SeedSequence([seed, 1, s, k])``) for that pair.
 
+Injected faults.  ``campaign.sensor_faults`` (default none, as in the paper) schedules the same
+sensor faults in every trial.  A trial whose spec schedules at least one fault — from the
+configuration or from its trial function — is labelled: ``fault_injected: true`` and its
+``sensor_faults`` in its record and in its log's meta.  Its ``status`` keeps its meaning (what
+happened: ``"ok"``, ``"diverged"``, ``"sensor_fault"``, ...), but the trial is classified as
+*fault injected*: the bench caused it, so it is never a controller outcome — the analysis
+leaves its pair out of the controller comparison and lists it in its own table
+(:mod:`dqadmittance.analysis.claims`), and :meth:`RunSummary.line` counts it apart.
+
 Runner.  :func:`run_trials` runs the trials that are not finished yet through an
 :class:`~dqadmittance.experiments.executors.Executor` (local process pool by default), with a
 progress bar (trials done / total, ETA).  Each worker writes its own trial to the
@@ -149,6 +158,7 @@ def campaign_requests(cfg: ExperimentConfig, pairs: Sequence[Pair] | None = None
     partial campaign stays balanced across controllers."""
     pairs = campaign_pairs(cfg) if pairs is None else pairs
     common = common_fields(cfg)
+    faults = tuple(dict(f) for f in cfg.campaign.sensor_faults.values())
     return [
         TrialRequest(
             id=f"{ctrl}-{p.label}",
@@ -161,6 +171,7 @@ def campaign_requests(cfg: ExperimentConfig, pairs: Sequence[Pair] | None = None
             pair=p.index,
             start=p.start,
             label=p.label,
+            sensor_faults=faults,
             **common,
         )
         for p in pairs
@@ -237,13 +248,32 @@ def _base_record(req: TrialRequest) -> dict[str, Any]:
     }
 
 
+def scheduled_faults(request: TrialRequest, meta: Mapping[str, Any] | None = None) -> list[dict[str, Any]]:
+    """The sensor faults scheduled in a trial: those of the spec it ran (``meta["spec"]``, as
+    :func:`dqadmittance.sim.trial.run_trial` records it: what a trial function added is there
+    too), else the request's (``[]``: none)."""
+    spec = (meta or {}).get("spec")
+    if isinstance(spec, Mapping) and spec.get("sensor_faults"):
+        return [dict(f) for f in spec["sensor_faults"]]
+    return [dict(f) for f in request.sensor_faults]
+
+
+def fault_label(faults: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """The label of a trial with injected faults, for its record and its log's meta
+    (``{}`` for a trial without: its record reads as before)."""
+    return {"fault_injected": True, "sensor_faults": [dict(f) for f in faults]} if faults else {}
+
+
 def execute_trial(job: _Job) -> dict[str, Any]:
     """Run one trial and store it (runs in a worker).  Returns its record.
 
     ``status`` is ``"ok"`` / ``"diverged"`` / ``"safety_stop"`` / ``"sensor_fault"`` (finished:
     log + record written, with the trial's event counts in ``record["events"]``) or ``"error"``
     (the trial function raised something other than DivergenceError: an ``.error.json`` with
-    the traceback is written and the trial is retried by the next run).
+    the traceback is written and the trial is retried by the next run).  A trial with
+    scheduled sensor faults (:func:`scheduled_faults`) also has ``fault_injected: true`` and
+    its ``sensor_faults`` in its record and its log's meta (:func:`fault_label`; the status is
+    unchanged: the module docstring says how such trials are counted).
     """
     req = job.request
     store = ResultsStore(job.store_root)
@@ -270,10 +300,13 @@ def execute_trial(job: _Job) -> dict[str, Any]:
             except Exception as err:  # a diverged log has non-finite samples: no metrics
                 metrics_error = f"{type(err).__name__}: {err}"
         derived = dict(job.derived_fn(req, log)) if job.derived_fn is not None and log is not None else {}
+        label = fault_label(scheduled_faults(req, meta))
         record = {**base, "status": status, "reason": reason, "metrics": metrics, "metrics_error": metrics_error, "wall_s": wall,
-                  "steps": meta.get("steps"), "stop_step": meta.get("stop_step"), "events": meta.get("events")}
+                  "steps": meta.get("steps"), "stop_step": meta.get("stop_step"), "events": meta.get("events"), **label}
         if derived:
             record["derived"] = derived
+        if label and isinstance(getattr(log, "meta", None), dict):
+            log.meta.update(label)  # the stored log says so too
         return store.write_trial(req.id, log, record, log_format=job.log_format)
     except Exception as err:
         record = {
@@ -282,6 +315,7 @@ def execute_trial(job: _Job) -> dict[str, Any]:
             "reason": f"{type(err).__name__}: {err}",
             "traceback": traceback.format_exc(),
             "wall_s": time.perf_counter() - t0,
+            **fault_label(scheduled_faults(req)),
         }
         store.write_error(req.id, record)
         return record
@@ -357,7 +391,9 @@ def _job_stream(jobs: Sequence[_Job], after: Sequence[AnalysisJob], tail_wait_s:
 class RunSummary:
     """What a run did.  ``errors`` holds the records of trials that raised (to be retried);
     ``damaged`` the trials found damaged when the run started (moved to ``trials/damaged/``
-    and run again)."""
+    and run again).  ``fault_injected``: the trials run now with injected sensor faults (also
+    counted under their status), ``fault_outcomes`` their statuses; :meth:`line` says they are
+    not counted as controller failures."""
 
     total: int
     already_done: int
@@ -369,6 +405,8 @@ class RunSummary:
     safety_stop: int = 0
     sensor_fault: int = 0
     damaged: list[Damage] = field(default_factory=list)
+    fault_injected: int = 0
+    fault_outcomes: dict[str, int] = field(default_factory=dict)
 
     @property
     def finished(self) -> int:
@@ -392,6 +430,9 @@ class RunSummary:
             parts.append(f"{self.safety_stop} safety stops")
         if self.sensor_fault:
             parts.append(f"{self.sensor_fault} sensor faults")
+        if self.fault_injected:
+            outcomes = ", ".join(f"{n} {status}" for status, n in sorted(self.fault_outcomes.items()))
+            parts.append(f"{self.fault_injected} trials with injected faults: {outcomes} (not counted as controller failures)")
         if self.damaged:
             parts.append(f"{len(self.damaged)} found damaged, moved to trials/damaged/ and rerun")
         if self.errors:
@@ -518,6 +559,9 @@ def run_batches(
                 else:
                     summary.ok += 1
                     counts["ok"] += 1
+                if record.get("fault_injected"):
+                    summary.fault_injected += 1
+                    summary.fault_outcomes[str(status)] = summary.fault_outcomes.get(str(status), 0) + 1
                 bar.update(1)
                 bar.set_postfix(counts, refresh=False)
         finally:
@@ -626,8 +670,10 @@ __all__ = [
     "campaign_pairs",
     "campaign_requests",
     "execute_trial",
+    "fault_label",
     "open_campaign_store",
     "run_batches",
     "run_campaign",
     "run_trials",
+    "scheduled_faults",
 ]

@@ -62,6 +62,16 @@ Readings and choices that the paper leaves open (each also documented on its fie
   (:func:`check_no_task`).
 * ``wrench.duration``: the paper's Figs. 5–8 show the payload removed at 35 s and the return to
   x_d afterwards; 50 s leaves 15 s for the return.
+* ``campaign.sensor_faults`` / ``wrench.sensor_faults`` (not in the paper; default empty: no
+  fault): sensor faults (:class:`~dqadmittance.sim.safety.SensorFault`) the bench injects into
+  every trial of the experiment, a table of named faults, as ``sim.testbed`` a table of
+  overrides: ``[campaign.sensor_faults]`` / ``bias = {kind = "ft_bias_step", time = 0.5,
+  channel = 2, magnitude = 20.0}`` in TOML, or ``--set campaign.sensor_faults.bias.kind=ft_bias_step
+  --set campaign.sensor_faults.bias.time=0.5 ...`` (one key each) or ``--set
+  'campaign.sensor_faults.bias={kind = "ft_bias_step", time = 0.5, channel = 2, magnitude = 20.0}'``.
+  Such a trial is labelled ``fault_injected`` in its record and log and never enters the
+  controller comparison (:mod:`dqadmittance.analysis.claims`).  The empty table adds nothing to
+  a store's key, so the stores made before the key existed reopen as they were.
 """
 
 from __future__ import annotations
@@ -149,6 +159,55 @@ def _testbed_entries(key: str, table: Mapping[str, Any]) -> Table:
             out[name] = getattr(base.replace(**{name: value}), name)
         except InvalidInputError as err:
             raise ConfigError(f"{key}.{name} = {value!r} is not allowed: {err}") from None
+    return Table(sorted(out.items()))
+
+
+#: the keys of one scheduled sensor fault (``campaign.sensor_faults.<name>``): SensorFault's fields
+FAULT_KEYS = ("kind", "time", "duration", "channel", "magnitude")
+MAX_FAULTS = 100
+_FAULT_EXAMPLE = 'bias = {kind = "ft_bias_step", time = 0.5, channel = 2, magnitude = 20.0}'
+
+FAULTS_DOC = (
+    "sensor faults the bench injects into every trial (not in the paper), by name: each a table of kind "
+    "(ft_spike, ft_bias_step, ft_dropout, encoder_glitch, encoder_freeze; dqadmittance.sim.safety), time [s] "
+    "(>= 0, within the trial), duration [s] (> 0; omitted: to the end), channel (F/T 0-5 = fx fy fz mx my mz, "
+    "or joint 0-6; omitted: all) and magnitude [N, N m or rad] (0 for ft_dropout, encoder_freeze), e.g. "
+    f"{_FAULT_EXAMPLE}; such trials are labelled fault_injected and left out of the controller comparison. "
+    "Empty (the default, as in the paper): no fault"
+)
+
+
+def _fault_entries(key: str, table: Mapping[str, Any]) -> Table:
+    """Check ``<section>.sensor_faults``: each entry a named sensor fault that
+    :class:`~dqadmittance.sim.safety.SensorFault` accepts; returns the canonical faults
+    (every key present, ``None`` for an omitted duration or channel), in name order."""
+    if len(table) > MAX_FAULTS:
+        raise ConfigError(f"{key} has {len(table)} faults; allowed: at most {MAX_FAULTS}")
+    if not table:
+        return Table()
+    from ..errors import InvalidInputError
+    from ..sim.safety import SensorFault
+
+    out = {}
+    for name, item in table.items():
+        if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_-]*", str(name)):
+            raise ConfigError(f"{key}: fault name {name!r} is not allowed; allowed: a bare key (letters, digits, _ and -), "
+                              f"e.g. {key}.bias")
+        if not isinstance(item, Mapping):
+            raise ConfigError(f"{key}.{name} has the wrong type ({type(item).__name__}: {item!r}); allowed: a table with keys "
+                              f"{', '.join(FAULT_KEYS)}, e.g. {_FAULT_EXAMPLE}")
+        for field_name in item:
+            if field_name not in FAULT_KEYS:
+                raise ConfigError(f"unknown key {key}.{name}.{field_name}; allowed keys of a sensor fault: {', '.join(FAULT_KEYS)}")
+        for field_name in ("kind", "time"):
+            if field_name not in item:
+                raise ConfigError(f"{key}.{name} has no {field_name}; allowed: a table with at least kind and time, "
+                                  f"e.g. {_FAULT_EXAMPLE}")
+        try:
+            fault = SensorFault(**dict(item))
+        except InvalidInputError as err:
+            raise ConfigError(f"{key}.{name} = {dict(item)!r} is not allowed: {err}") from None
+        out[str(name)] = Table(fault.to_dict())
     return Table(sorted(out.items()))
 
 
@@ -419,6 +478,7 @@ class WrenchConfig:
     remove_time: float = _spec(35.0, kind="float", gt=0.0, doc="time the object is removed [s]")
     duration: float = _spec(50.0, kind="float", gt=0.0, hi=3600.0, doc="trial length [s]")
     controllers: tuple[str, ...] = _spec(default_factory=lambda: CONTROLLERS, kind="names", choices=CONTROLLERS, doc="inner loops to run")
+    sensor_faults: Mapping[str, Any] = _spec(default_factory=Table, kind="table", entries=_fault_entries, doc=FAULTS_DOC)
 
 
 @dataclass(frozen=True)
@@ -441,6 +501,7 @@ class CampaignConfig:
     screen_sigma_min: float = _spec(0.02, kind="float", gt=0.0, hi=1.0, doc="kinematic screen: smallest allowed 6th singular value of the pose Jacobian")
     duration: float = _spec(75.0, kind="float", gt=0.0, hi=3600.0, doc="trial length T [s]")
     controllers: tuple[str, ...] = _spec(default_factory=lambda: CONTROLLERS, kind="names", choices=CONTROLLERS, doc="inner loops to compare")
+    sensor_faults: Mapping[str, Any] = _spec(default_factory=Table, kind="table", entries=_fault_entries, doc=FAULTS_DOC)
 
 
 @dataclass(frozen=True)
@@ -782,10 +843,28 @@ def _check_cross(cfg: ExperimentConfig) -> None:
     if not c.steady_window < c.duration:
         raise ConfigError(f"contact.steady_window = {c.steady_window!r} must be shorter than contact.duration = {c.duration!r}")
     _check_task(cfg.task)
+    for section, duration in (("wrench", w.duration), ("campaign", cfg.campaign.duration)):
+        _check_faults_in_trial(section, getattr(cfg, section).sensor_faults, duration, cfg.sim.Ts)
     for key, value in (("wrench.duration", w.duration), ("campaign.duration", cfg.campaign.duration),
                        ("contact.duration", c.duration)):
         if value < cfg.sim.Ts:
             raise ConfigError(f"{key} = {value!r} is shorter than one control period; allowed: >= sim.Ts = {cfg.sim.Ts!r}")
+
+
+def _check_faults_in_trial(section: str, faults: Mapping[str, Any], duration: float, Ts: float) -> None:
+    """Every scheduled fault of ``<section>.sensor_faults`` starts at or before the trial's last reading."""
+    if not faults:
+        return
+    from ..sim.safety import first_step_at
+
+    steps = int(round(duration / Ts))
+    for name, f in faults.items():
+        if first_step_at(f["time"], Ts) >= steps:
+            raise ConfigError(
+                f"{section}.sensor_faults.{name}.time = {f['time']!r} s is after the trial's last reading "
+                f"(t = {(steps - 1) * Ts:g} s with {section}.duration = {duration!r} and sim.Ts = {Ts!r}); "
+                "allowed: a start time within the trial"
+            )
 
 
 def _check_task(task: TaskConfig) -> None:
@@ -989,6 +1068,8 @@ def _toml_value(value: Any) -> str:
         return json.dumps(value)  # a TOML basic string: JSON escapes are valid TOML escapes
     if isinstance(value, (list, tuple)):
         return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    if isinstance(value, Mapping):  # an inline table (a sensor fault); a None value is left out (omitted)
+        return "{" + ", ".join(f"{k} = {_toml_value(v)}" for k, v in value.items() if v is not None) + "}"
     raise TypeError(f"cannot write {type(value).__name__} as TOML")
 
 

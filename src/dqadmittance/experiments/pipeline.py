@@ -252,6 +252,11 @@ def analyse(
                     _damaged_note(notes, "Wrench experiment", rec["id"], f"its log cannot be read: {type(err).__name__}: {err}")
                     continue
                 wrench_used.append(rec)
+            if rec.get("fault_injected"):
+                from ..analysis.claims import describe_faults
+
+                notes.append(f"Wrench experiment, {rec['controller']}: sensor faults injected by the bench "
+                             f"({describe_faults(rec.get('sensor_faults'))}); its status '{rec.get('status')}' is not a result of the controller.")
             if rec.get("status") != "ok":
                 notes.append(f"Wrench experiment, {rec['controller']}: {rec.get('status')} — {rec.get('reason')} (its partial log is plotted).")
         missing = sorted(set(manifests["wrench"].get("trial_ids", [])) - {r["id"] for r in records} - set(damaged))
@@ -274,6 +279,9 @@ def analyse(
         records, damaged = _sound_records(cs, "Campaign", notes)
         derived = {rec["id"]: rec.get("derived") or {} for rec in records}
         df = cs.write_metrics(records)
+        from ..analysis.claims import label_fault_injected
+
+        df = label_fault_injected(df, records)  # the trials with injected faults (left out of the comparison)
         expected = manifests["campaign"].get("trial_ids", [])
         not_done = sorted(set(expected) - {r["id"] for r in records} - set(damaged))
         if not_done:
@@ -458,8 +466,8 @@ def _facts(manifests: dict[str, Any], analysis: Any) -> dict[str, Any]:
     ts = (c or w).get("sim", {}).get("Ts")
     if ts:
         facts["Ts"] = ts
-    if analysis is not None:
-        facts.update(n_pairs=analysis.n_pairs, n_complete=analysis.n_complete)
+    if analysis is not None:  # drawn pairs: those compared and those with injected faults
+        facts.update(n_pairs=analysis.n_pairs + getattr(analysis, "n_fault_injected_pairs", 0), n_complete=analysis.n_complete)
     return {k: v for k, v in facts.items() if v is not None}
 
 
@@ -545,8 +553,12 @@ def _error_rows(df: Any, errors: Sequence[dict]) -> Any:
     """The metrics frame plus one row of status "error" per trial that raised (not finished)."""
     import pandas as pd
 
+    from ..analysis.claims import describe_faults
+
     rows = [{"id": e.get("id"), "controller": e.get("controller"), "pair": e.get("pair"), "status": "error",
-             "reason": e.get("reason") or ""} for e in errors if e.get("pair") is not None and e.get("controller")]
+             "reason": e.get("reason") or ""} | ({"fault_injected": True, "sensor_faults": describe_faults(e.get("sensor_faults"))}
+                                                if e.get("fault_injected") is True else {})
+            for e in errors if e.get("pair") is not None and e.get("controller")]
     done = set(zip(df["controller"], df["pair"]))
     rows = [r for r in rows if (r["controller"], r["pair"]) not in done]
     return pd.concat([df, pd.DataFrame(rows)], ignore_index=True) if rows else df

@@ -19,6 +19,7 @@ def to_trial_spec(request: TrialRequest):
     experiment has no q_d, so x_d = x(0) as well (Section 5.2); the campaign's x_d is fkm(q_d).
     The testbed is the preset with the request's ``testbed`` overrides applied
     (``get_preset(preset).replace(**testbed)``; the preset name alone when there are none).
+    The request's ``sensor_faults`` (the bench's injected faults) become the spec's.
     """
     from ..sim.testbed import Payload, get_preset
     from ..sim.trial import TrialSpec
@@ -45,6 +46,7 @@ def to_trial_spec(request: TrialRequest):
         seed=request.seed,
         robot=request.robot,
         robot_effector=request.robot_effector,
+        sensor_faults=tuple(dict(f) for f in request.sensor_faults),
     )
 
 

@@ -802,14 +802,19 @@ def run_study(
 
 
 def point_frames(study: Study) -> dict[str, Any]:
-    """``{point id: metrics DataFrame}`` of every point with finished trials (from the stores)."""
+    """``{point id: metrics DataFrame}`` of every point with finished trials (from the stores),
+    the trials with injected sensor faults labelled (``fault_injected``: left out of the claims
+    and failure counts, :func:`dqadmittance.analysis.claims.label_fault_injected`)."""
+    from ..analysis.claims import label_fault_injected
+
     out = {}
     for p in study.points:
         store = study.store(p)
         if store.manifest_path.exists():
-            df = store.metrics_frame()
+            records = store.records()
+            df = store.metrics_frame(records)
             if len(df):
-                out[p.id] = df
+                out[p.id] = label_fault_injected(df, records)
     return out
 
 

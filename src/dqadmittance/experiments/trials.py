@@ -62,6 +62,10 @@ class TrialRequest:
             JSON-able); the trial's testbed is ``get_preset(preset).replace(**testbed)``.
         admittance: ``{"M_d", "B_d", "K_d"}`` (each × I6).
         gains: the ``gains`` section; tac: the ``tac`` section (used by TAC only).
+        sensor_faults: the sensor faults the bench injects (``campaign.sensor_faults`` /
+            ``wrench.sensor_faults``: ``SensorFault`` dicts, carried to ``TrialSpec.sensor_faults``);
+            default none (the paper). Left out of :meth:`to_dict` when empty, so the requests of
+            trials without a fault read as before.
     """
 
     id: str
@@ -84,9 +88,14 @@ class TrialRequest:
     label: str | None = None
     robot: str = "lwr4"
     robot_effector: str | None = None
+    sensor_faults: tuple[dict[str, Any], ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
+        if self.sensor_faults:
+            d["sensor_faults"] = [dict(f) for f in self.sensor_faults]
+        else:
+            del d["sensor_faults"]
         d["q0"] = list(self.q0)
         d["q_d"] = None if self.q_d is None else list(self.q_d)
         for k in ("gains", "tac", "testbed"):

@@ -3,6 +3,8 @@
 q(0) = ``wrench.q0`` (paper: [0, 0.5, π/2, −π/2, 0, 0, 0]), x_c(0) = x_d(0) = x(0); a
 ``payload_mass`` object (0.44 kg) on the effector from ``attach_time`` (0: the start) until
 ``remove_time`` (35 s); one trial per controller, all with the same plant-noise seed.
+``wrench.sensor_faults`` (default none, the paper) injects sensor faults into every trial
+(labelled ``fault_injected``, see :func:`.campaign.execute_trial`).
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ def wrench_requests(cfg: ExperimentConfig) -> list[TrialRequest]:
             seed=seed,
             payload=payload,
             label="wrench",
+            sensor_faults=tuple(dict(f) for f in w.sensor_faults.values()),
             **common,
         )
         for ctrl in w.controllers

@@ -30,7 +30,10 @@ glitch beyond the bounds, and a dropout, are held (and a long one ends the trial
 step or a spike within the bounds is a plausible force and is passed on — the admittance
 responds to it as to a real one; a frozen encoder is plausible reading by reading and is not
 detected while frozen — the jump back to the true angle when it thaws is (held, then
-``"sensor_fault"`` if the joint moved further than it could in the hold time).
+``"sensor_fault"`` if the joint moved further than it could in the hold time). On a robot such
+readings cannot be told from real ones; in the bench they are injected (``TrialSpec.sensor_faults``,
+``campaign.sensor_faults``), so such a trial is labelled ``fault_injected`` and never counted as
+a controller's outcome (:mod:`dqadmittance.analysis.claims`).
 """
 
 from __future__ import annotations
