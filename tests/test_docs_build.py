@@ -17,6 +17,13 @@ def test_api_reference_builds_without_warnings(tmp_path):
     top = (tmp_path / "api" / "dqadmittance.html").read_text()
     for name in ("Admittance", "ControlLoop", "run_trial", "TrialSpec", "IdealPlant", "make_controller"):
         assert name in top
+    # a user finds the URDF arms on the top page: in its text, with a working link, and as a member
+    intro = top[:top.index('<section id="robot">')]  # the package docstring, before the members
+    assert 'dqa.robot("arm.urdf", effector="tool0")' in intro
+    assert 'dqa.from_urdf("arm.urdf", "tool0", armature=0.1)' in intro
+    assert '<a href="dqadmittance/robots/urdf.html#from_urdf">dqadmittance.robots.urdf.from_urdf()</a>' in intro
+    assert 'id="from_urdf"' in (tmp_path / "api" / "dqadmittance" / "robots" / "urdf.html").read_text()
+    assert '<section id="from_urdf">' in top and '<a class="function" href="#from_urdf">from_urdf</a>' in top
 
 
 def test_a_broken_docstring_or_annotation_is_reported(tmp_path, monkeypatch):

@@ -12,6 +12,15 @@ The public API, importable from the top level::
     inner = dqa.make_controller("tac", Ts=plant.Ts)    # "tidfl" | "tpid" | "tac"
     loop = dqa.ControlLoop(plant, outer, inner)         # refuses parts with another Ts
 
+A serial arm of revolute joints from your own URDF, a :class:`RobotModel` like the LWR4+'s
+(Pinocchio dynamics, DQ kinematics, a MuJoCo model for the testbed)::
+
+    arm = dqa.robot("arm.urdf", effector="tool0")       # effector: the URDF link of the tool frame
+    arm = dqa.from_urdf("arm.urdf", "tool0", armature=0.1)  # the same, directly (and the options)
+
+(:func:`dqadmittance.robots.urdf.from_urdf`, ``docs/URDF.md``; ``dqadmittance.robots.urdf.lwr4_urdf()``
+returns the LWR4+ as URDF text, effector link ``"flange"``, to try it on.)
+
 One trial on the MuJoCo testbed, with the log of every step: ``dqa.run_trial(dqa.TrialSpec(...))``
 → :class:`TrialLog`.
 
@@ -40,7 +49,7 @@ from .errors import (
     UnknownNameError,
 )
 from .model import ModelTerms, RobotModel
-from .robots import lwr4, robot
+from .robots import from_urdf, lwr4, robot
 
 __version__ = "0.1.0"
 
@@ -96,6 +105,7 @@ __all__ = [
     # the robot
     "robot",
     "lwr4",
+    "from_urdf",
     "RobotModel",
     "ModelTerms",
     # the two loops and a loop to step them

@@ -99,7 +99,7 @@ def robot(name: str | os.PathLike, **kwargs) -> "RobotModel":
     Args:
         name: a built-in robot, ``"lwr4"`` (options ``armature``, ``link_scale``, ``dynamics``:
             :func:`lwr4`) or ``"panda"`` (``armature``, ``link_scale``: :func:`panda`); or the path
-            of an existing URDF file, a name ending in ``.urdf`` (any case), which goes to
+            of an existing URDF file, a name ending in ``".urdf"`` (any case), which goes to
             :func:`from_urdf` with the options ``effector`` (required: the URDF link that is the
             effector), ``armature`` and ``limits``: ``robot("arm.urdf", effector="tool0")`` is
             ``from_urdf("arm.urdf", "tool0")``.
@@ -108,7 +108,7 @@ def robot(name: str | os.PathLike, **kwargs) -> "RobotModel":
     Raises:
         UnknownNameError: an unknown robot name (the message lists the known ones).
         InvalidInputError: an option the robot does not take, a URDF without ``effector=``
-            (the message lists the links it may be), a ``.urdf`` path that is no file.
+            (the message lists the links it may be), a ``".urdf"`` path that is no file.
         URDFError: what :func:`from_urdf` refuses.
     """
     from ..errors import InvalidInputError
