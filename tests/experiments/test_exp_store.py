@@ -213,8 +213,9 @@ def test_each_damage_is_found_and_named(tmp_path, damage, problem):
 
 
 def test_record_without_checksum_gets_the_zip_crc_check(tmp_path):
-    store = _finished(tmp_path)
-    _rewrite(store, "a", lambda r: {k: v for k, v in r.items() if k not in ("log_sha256", "log_size")})
+    store = _finished(tmp_path)  # a record of an older version: no checksums, in a store of format 1
+    _rewrite(store, "a", lambda r: {k: v for k, v in r.items() if k not in ("log_sha256", "log_size", "record_sha256")})
+    store.manifest_path.write_text(json.dumps({**store.manifest(), "format": 1}))
     assert store.check("a")[1] is None
     data = bytearray(store.log_path("a").read_bytes())
     data[200] ^= 0xFF  # inside the array's bytes: same size, wrong CRC

@@ -34,11 +34,34 @@ refused with a :class:`~dqadmittance.errors.ConfigError` and changes no byte in 
 store (``report``: :meth:`ResultsStore.existing`) takes no lock.
 
 Damaged results.  A record carries the size and SHA-256 of its log (``log_size``,
-``log_sha256``).  :meth:`ResultsStore.scan` checks every record (it parses, its fields have the
-right types, its metrics are numbers or null, its log is there with the recorded size and
-checksum); a run moves each damaged trial aside with :meth:`ResultsStore.quarantine` (to
-``trials/damaged/<id>.<time>.json|.npz`` plus a ``.why.json`` saying what was wrong, kept for
-inspection) and runs it again; ``report`` names the damaged trials and reports without them.
+``log_sha256``) and the SHA-256 of its own content (``record_sha256``: :func:`record_digest`).
+:meth:`ResultsStore.scan` checks every record (it parses, its fields have the right types, its
+metrics are numbers or null, its content hash matches, its log is there with the recorded size
+and checksum, and — where the log is stored at full rate — its metrics are those its log gives:
+:meth:`ResultsStore.recheck_metrics`); a run moves each damaged trial aside with
+:meth:`ResultsStore.quarantine` (to ``trials/damaged/<id>.<time>.json|.npz`` plus a
+``.why.json`` saying what was wrong, kept for inspection) and runs it again; ``report`` names
+the damaged trials and reports without them.
+
+Edited records.  ``record_sha256`` is the SHA-256 (hex) of the record's canonical JSON —
+``json.dumps(record, sort_keys=True, separators=(",", ":"), allow_nan=False)`` (ASCII: the
+default ``ensure_ascii``), UTF-8 bytes — of every field but ``record_sha256`` itself, so it
+covers the metrics, status, reason, derived values, event counts, the log's checksum and any
+field added later, without knowing them.  A record whose hash does not match (a metric, a
+status edited by hand in a still-valid JSON file) is damaged like a corrupted log: moved aside
+and run again.  The hash is an integrity check, not a signature: whoever knows this scheme can
+edit a record and write a matching hash.  The metrics of such a record are still caught where
+its log is stored at full rate (the wrench and contact logs by default, every log with
+``--full-logs``): the metrics are recomputed from the log and compared
+(:meth:`ResultsStore.recheck_metrics`).  A decimated log (the campaign's and sweeps' compact
+logs keep every 10th step) cannot give the metrics, so there only the hash protects them, and
+a forged log (with its checksum rewritten too) is beyond both checks.
+
+Older records.  A store made before record hashes (manifest ``format`` 1) holds records
+without ``record_sha256``: they are accepted (their metrics rechecked from their full-rate logs
+where possible), also after the store is reopened by this version, whose new records carry the
+hash.  In a store made by this version (``format`` 2) every record carries one, so a record
+without it is damaged (its hash was removed, or it was written by hand).
 
 File modes.  New files get ``0o666 & ~umask`` (like ``open``); a replaced file keeps its mode.
 """
@@ -65,7 +88,11 @@ from typing import Any, Callable, Iterable, Mapping
 from ..errors import ConfigError
 from . import lifeline
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+"""Version of the store (the manifest's ``format``): 1, records without a content hash; 2,
+every record carries ``record_sha256`` (:func:`record_digest`)."""
+RECORD_HASH = "record_sha256"
+"""The record field holding the record's content hash (:func:`record_digest`)."""
 MANIFEST = "manifest.json"
 TRIALS = "trials"
 DAMAGED = "damaged"
@@ -254,6 +281,16 @@ def file_digest(path: str | Path) -> str:
         for block in iter(lambda: fh.read(1 << 20), b""):  # pragma: no cover
             h.update(block)
         return h.hexdigest()  # pragma: no cover
+
+
+def record_digest(record: Mapping[str, Any]) -> str:
+    """The content hash of a trial record: SHA-256 (hex) of the UTF-8 bytes of
+    ``json.dumps(rec, sort_keys=True, separators=(",", ":"), allow_nan=False)``, where ``rec``
+    is the record as JSON reads it back (NaN/inf as null, tuples as lists) without its
+    ``record_sha256`` field.  Every other field is covered, whatever it is."""
+    body = {k: v for k, v in _json_safe(record).items() if k != RECORD_HASH}
+    text = json.dumps(body, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
 def _is_number(v: Any) -> bool:
@@ -534,7 +571,8 @@ class ResultsStore:
         SHA-256), each atomically.  ``log_format``: keyword options of the log's ``save``
         (:meth:`dqadmittance.sim.trial.TrialLog.save`: precision, every, compress), kept in
         the record's ``log_format``; ``None``: the log's own defaults.  Whatever is computed
-        from the log (metrics) must be in ``record`` already: a compact log drops steps."""
+        from the log (metrics) must be in ``record`` already: a compact log drops steps.  The
+        record is written with its content hash (``record_sha256``: :func:`record_digest`)."""
         record = dict(record)
         # options only for a log that takes them (a TrialLog; the tests' fakes save(path) only)
         fmt = dict(log_format) if log_format and hasattr(log, "stored_arrays") else None
@@ -558,7 +596,10 @@ class ResultsStore:
         else:
             record["log_file"] = None
         record.setdefault("finished", time.strftime("%Y-%m-%dT%H:%M:%S%z"))
-        atomic_write_json(self.record_path(trial_id), record)
+        record.pop(RECORD_HASH, None)
+        stored = json.loads(json.dumps(_json_safe(record)))  # the record as it reads back
+        record[RECORD_HASH] = stored[RECORD_HASH] = record_digest(stored)
+        atomic_write_json(self.record_path(trial_id), stored)
         self.error_path(trial_id).unlink(missing_ok=True)
         return record
 
@@ -570,12 +611,28 @@ class ResultsStore:
         """The stored record (unchecked: see :meth:`check` for one that may be damaged)."""
         return json.loads(self.record_path(trial_id).read_text(encoding="utf-8"))
 
-    def check(self, trial_id: str, *, logs: bool = True) -> tuple[dict[str, Any] | None, str | None]:
+    def hashes_required(self) -> bool:
+        """Whether every record of this store must carry its content hash: a store made by a
+        version that writes it (manifest ``format`` >= 2).  The records of an older store
+        (``format`` 1, or a manifest that cannot be read) are accepted without it."""
+        try:
+            fmt = self.manifest().get("format", 1)
+        except ConfigError:
+            return False
+        return isinstance(fmt, int) and not isinstance(fmt, bool) and fmt >= 2
+
+    def check(self, trial_id: str, *, logs: bool = True,
+              _hashes_required: bool | None = None) -> tuple[dict[str, Any] | None, str | None]:
         """Check a finished trial's files: ``(record, None)`` when sound, ``(None, problem)``
         when damaged.  The record must parse, be this trial's, have a finished status, numeric
-        (or null) metrics and event counts; its log must exist with the recorded size and —
-        with ``logs`` — the recorded SHA-256 (a record without a checksum, from an older
-        version, gets the zip archive's own CRC check instead)."""
+        (or null) metrics and event counts, and match its content hash (``record_sha256``;
+        required in a store of format 2, see :meth:`hashes_required`; a record of an older
+        store without one is accepted); its log must exist with the recorded size and — with
+        ``logs`` — the recorded SHA-256 (a record without a checksum, from an older version,
+        gets the zip archive's own CRC check instead), and the record's metrics must be those
+        recomputed from its log where the log is stored at full rate
+        (:meth:`recheck_metrics`; a decimated log cannot give them: only the hash protects
+        its metrics)."""
         path = self.record_path(trial_id)
         try:
             data = path.read_bytes()
@@ -590,6 +647,12 @@ class ResultsStore:
         problem = _record_problem(trial_id, rec)
         if problem:
             return None, problem
+        if RECORD_HASH in rec:
+            if record_digest(rec) != rec[RECORD_HASH]:
+                return None, "record edited: its content hash does not match (record_sha256)"
+        elif self.hashes_required() if _hashes_required is None else _hashes_required:
+            return None, ("record edited: it has no content hash (record_sha256), which every record of this store "
+                          "carries")
         if rec["log_file"] is None:
             return rec, None
         log = self.trials_dir / rec["log_file"]
@@ -607,14 +670,104 @@ class ResultsStore:
                 problem = _zip_problem(log)
                 if problem:
                     return None, f"log {rec['log_file']} {problem}"
+            problem = self.recheck_metrics(trial_id, rec)
+            if problem:
+                return None, problem
         return rec, None
+
+    def recheck_metrics(self, trial_id: str, rec: Mapping[str, Any]) -> str | None:
+        """Recompute a record's metrics from its stored log and compare (None: they agree, or
+        cannot be recomputed; else what differs).
+
+        Recomputed only where that is sound: the log is stored at full rate (every step:
+        the wrench and contact logs by default, every log with ``--full-logs``, the float64
+        logs of format 1) and the record's metrics are, by their names, those of a metrics
+        function of this package (:func:`_known_metrics`: the paper's and the added metrics,
+        ``analysis_metrics``; the contact metrics, ``contact_metrics_of_log``).  Metrics of a
+        decimated log (the campaign's compact logs keep every 10th step; the metrics
+        functions refuse it), of a log without metrics (a diverged trial) or of another
+        metrics function are not recomputed: only the record's hash protects them.
+
+        Tolerances.  A float64 log holds the very samples the metrics were computed from:
+        the same code on the same numbers gives the same result, up to the summation order of
+        another build of NumPy (≲ n·2⁻⁵³ ≈ 2e-12 relative for the n ≈ 15 000 steps of a
+        trial), so ``|a − b| <= 1e-9·max(|a|, |b|) + 1e-12``.  A float32 log holds each
+        float64 sample rounded to nearest, a relative change of at most u = 2⁻²⁴ ≈ 6e-8 (the
+        times and poses stay float64).  The metrics compared on it are monotone, positively
+        homogeneous aggregates of non-negative magnitudes — the maximum, the time mean and
+        sqrt(∫x² dt) of d and of ‖u‖ (each ‖u‖ within u of its own value), maxima of a force
+        or a penetration — which therefore move by at most u relative; the median of a ratio
+        of two rounded samples moves by at most 2u.  Allowed: ``1e-6 ≈ 17u`` relative (8× the
+        worst case, far below the 3-4 digits a table shows) plus 1e-30 absolute (samples
+        in float32's subnormal range).  Counts read from the log's meta (event counts, the
+        surface's stiffness) must be equal; the fraction of steps with cond(M + D̄) <
+        cond(M) must lie between the fractions with ``<`` and with ``<=`` in the rounded
+        samples (rounding to nearest is monotone: only equal rounded samples are in doubt).
+        Metrics that hinge on a threshold crossing or on a difference of near-equal numbers
+        (contact: first touch, time of the peak, bounces, settling, overshoot, ripple, steady
+        error) are compared only on a float64 log.  ``derived`` values (the gravity share) are
+        not recomputed (they need the arm's model): the hash protects them.
+
+        A version that changes how a metric is defined finds the full-rate records written
+        before it in disagreement with their logs: they are redone like edited ones (their
+        metrics are not this version's).  Cost: a few ms per full-rate log (≈ 8 ms for a 50 s
+        float32 wrench log, ≈ 12 ms for a 75 s float64 one), the format only (≈ 0.5 ms) for
+        a decimated log; a record and log found to agree are not recomputed again by the same
+        process."""
+        metrics = rec.get("metrics")
+        if not metrics or rec.get("log_file") is None:
+            return None
+        path = self.trials_dir / rec["log_file"]
+        try:
+            st = path.stat()
+        except OSError as err:
+            return f"log {rec['log_file']} cannot be read ({type(err).__name__}: {err})"
+        # a record (all of it: metrics, log checksum) and a log file seen to agree before, in this
+        # process, agree again: the report scans a store several times
+        seen = (str(path.resolve()), st.st_size, st.st_mtime_ns, st.st_ino, record_digest(rec))
+        if seen in _AGREED:
+            return None
+        problem = self._recheck(path, rec, metrics)
+        if problem is None:
+            if len(_AGREED) > 100_000:
+                _AGREED.clear()
+            _AGREED.add(seen)
+        return problem
+
+    def _recheck(self, path: Path, rec: Mapping[str, Any], metrics: Mapping[str, Any]) -> str | None:
+        try:
+            with _StoredLog(path) as log:
+                if not log.full_rate:  # only the format is read: the log is not loaded
+                    return None
+                known = _known_metrics(frozenset(metrics))
+                if known is None:
+                    return None
+                fn, rules = known
+                precision = log.storage.get("precision", "float64")
+                try:
+                    again = {k: float(v) for k, v in dict(fn(log)).items()}
+                except _UnreadableLog:
+                    raise
+                except Exception as err:  # noqa: BLE001 - the record has metrics its log cannot give
+                    return f"record edited: its metrics cannot be recomputed from its log ({type(err).__name__}: {err})"
+                for name, stored in metrics.items():
+                    rule = "float64" if precision == "float64" else rules.get(name)
+                    if rule is None:
+                        continue
+                    problem = _metric_differs(rule, name, stored, again.get(name, math.nan), log)
+                    if problem:
+                        return f"record edited: {problem} (recomputed from its {precision} log {rec['log_file']})"
+        except _UnreadableLog as err:
+            return f"log {rec['log_file']} cannot be read ({err})"
+        return None
 
     def scan(self, *, logs: bool = True) -> tuple[list[dict[str, Any]], list[Damage]]:
         """Check every finished trial (:meth:`check`): the sound records in the manifest's
         trial order, and the damaged trials.  Reads only."""
         records, damaged = [], []
+        required = self.hashes_required()
         for tid in self._ordered(self.done_ids()):
-            rec, problem = self.check(tid, logs=logs)
+            rec, problem = self.check(tid, logs=logs, _hashes_required=required)
             if problem is None:
                 records.append(rec)
             else:
@@ -774,11 +927,174 @@ def _record_problem(trial_id: str, rec: Any) -> str | None:
             return "record field 'log_sha256' is not a SHA-256"
         if "log_format" in rec and not isinstance(rec["log_format"], dict):
             return "record field 'log_format' is not a table"
+    if RECORD_HASH in rec and not (isinstance(rec[RECORD_HASH], str) and len(rec[RECORD_HASH]) == 64):
+        return f"record field {RECORD_HASH!r} is not a SHA-256"
     derived = rec.get("derived")
     if derived is not None and not (isinstance(derived, dict) and all(v is None or (_is_number(v) and math.isfinite(v))
                                                                       for v in derived.values())):
         return "record field 'derived' is not a table of numbers"
     return None
+
+
+class _UnreadableLog(Exception):
+    pass
+
+
+#: (log path, size, mtime, inode, record digest) of the records whose metrics agreed with their
+#: logs in this process (ResultsStore.recheck_metrics)
+_AGREED: set[tuple[Any, ...]] = set()
+
+
+class _StoredLog:
+    """A stored trial log read lazily, for :meth:`ResultsStore.recheck_metrics`: its format
+    first (a decimated log is never loaded), then only the arrays the metrics function reads
+    (5 of ~20 for the campaign metrics).  What the metrics functions use of a
+    :class:`~dqadmittance.sim.trial.TrialLog` (arrays as attributes and items, ``meta``,
+    ``storage``, ``len``), read as :meth:`TrialLog.load <dqadmittance.sim.trial.TrialLog.load>`
+    reads them.  A context manager (the archive stays open inside)."""
+
+    def __init__(self, path: Path):
+        import zipfile
+        import zlib
+
+        import numpy as np
+
+        from ..sim.trial import _FORMAT_KEY, _META_KEY
+
+        self._errors = (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, zlib.error)
+        self._cache: dict[str, Any] = {}
+        try:
+            self._z = np.load(path, allow_pickle=False)
+        except self._errors as err:
+            raise _UnreadableLog(f"{type(err).__name__}: {err}") from None
+        try:
+            names = set(self._z.files)
+            self._names = names - {_FORMAT_KEY, _META_KEY}
+            fmt = json.loads(str(self._z[_FORMAT_KEY])) if _FORMAT_KEY in names else None
+            self._meta_key = _META_KEY if _META_KEY in names else None
+            if fmt is None:  # format 1: every step, float64
+                fmt = {"format": 1, "precision": "float64", "every": 1}
+            if not isinstance(fmt, dict):
+                raise ValueError("its format is not a format description")
+        except BaseException as err:
+            self._z.close()
+            if isinstance(err, self._errors):
+                raise _UnreadableLog(f"{type(err).__name__}: {err}") from None
+            raise
+        self.storage = fmt
+        self._meta: dict[str, Any] | None = None
+
+    def __enter__(self) -> "_StoredLog":
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self._z.close()
+
+    @property
+    def full_rate(self) -> bool:
+        every = self.storage.get("every", 1)
+        return isinstance(every, int) and every == 1
+
+    @property
+    def meta(self) -> dict[str, Any]:
+        if self._meta is None:
+            try:
+                self._meta = json.loads(str(self._z[self._meta_key])) if self._meta_key else {}
+            except self._errors as err:
+                raise _UnreadableLog(f"{type(err).__name__}: {err}") from None
+        return self._meta
+
+    @property
+    def arrays(self) -> "_StoredLog":
+        return self
+
+    def get(self, name: str, default: Any = None) -> Any:
+        return self[name] if name in self._names else default
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._names
+
+    def __getitem__(self, name: str) -> Any:
+        if name not in self._names:
+            raise KeyError(name)
+        if name not in self._cache:
+            try:
+                self._cache[name] = self._z[name]
+            except self._errors as err:
+                raise _UnreadableLog(f"{type(err).__name__}: {err}") from None
+        return self._cache[name]
+
+    def __getattr__(self, name: str) -> Any:
+        if name.startswith("_") or name not in self.__dict__.get("_names", ()):
+            raise AttributeError(name)
+        return self[name]
+
+    def __len__(self) -> int:
+        return int(self["t"].shape[0])
+
+
+#: allowed differences between a stored metric and the one recomputed from its log (the
+#: derivation: ResultsStore.recheck_metrics)
+_RTOL64, _ATOL64 = 1e-9, 1e-12
+_RTOL32, _ATOL32 = 1e-6, 1e-30
+
+
+def _known_metrics(names: frozenset[str]) -> tuple[Callable[[Any], Mapping[str, Any]], dict[str, str]] | None:
+    """``(metrics function, {metric: rule on a float32 log})`` of the package's metrics
+    function whose metric names are exactly ``names``, or None.  Rules: ``"rel"`` (within
+    ``_RTOL32``), ``"exact"`` (read from the meta), ``"fraction_lt"`` (the TAC conditioning
+    fraction); a metric without a rule is compared on float64 logs only."""
+    from ..analysis.metrics import ADDED_METRICS, METRIC_NAMES
+
+    campaign = {**{k: "rel" for k in METRIC_NAMES}, "max_u_late": "rel", "total_u_late": "rel",
+                "saturated_steps": "exact", "overspeed_steps": "exact", "joint_limit_steps": "exact",
+                "cond_frac_improved": "fraction_lt", "cond_ratio_median": "rel"}
+    if names == frozenset(METRIC_NAMES + ADDED_METRICS):
+        from .campaign import analysis_metrics
+
+        return analysis_metrics, campaign
+    if names == _CONTACT_METRICS:
+        from .contact import contact_metrics_of_log
+
+        return contact_metrics_of_log, {"stiffness": "exact", "damping": "exact", "predicted_force": "exact",
+                                        "peak_force": "rel", "steady_force": "rel", "peak_penetration": "rel",
+                                        "ft_peak_force": "rel"}
+    return None
+
+
+#: the names of the contact experiment's metrics (``contact_metrics_of_log``)
+_CONTACT_METRICS = frozenset((
+    "reached_contact", "first_touch", "peak_force", "t_peak", "steady_force", "steady_ripple", "overshoot", "bounces",
+    "lost_contact_at_end", "settle_time", "settle_after_touch", "stiffness", "damping", "predicted_force",
+    "steady_error", "peak_penetration", "ft_peak_force",
+))
+
+
+def _metric_differs(rule: str, name: str, stored: Any, again: float, log: Any) -> str | None:
+    """Whether a stored metric (a number or null: NaN) disagrees with the recomputed one."""
+    a = math.nan if stored is None else float(stored)
+    if math.isnan(a) or math.isnan(again):
+        return None if math.isnan(a) and math.isnan(again) else f"metric {name!r} is {stored!r}, its log gives {again!r}"
+    if rule == "fraction_lt":
+        import numpy as np
+
+        from ..analysis.metrics import get_array
+
+        cmd = get_array(log, "diag_cond_MD").reshape(-1)
+        cm = get_array(log, "diag_cond_M").reshape(-1)
+        lo, hi = float(np.mean(cmd < cm)), float(np.mean(cmd <= cm))
+        if lo - _ATOL64 <= a <= hi + _ATOL64:
+            return None
+        return f"metric {name!r} is {stored!r}, its log gives {lo!r} to {hi!r}"
+    if rule == "exact":
+        tol = 0.0
+    elif rule == "rel":
+        tol = _RTOL32 * max(abs(a), abs(again)) + _ATOL32
+    else:  # "float64"
+        tol = _RTOL64 * max(abs(a), abs(again)) + _ATOL64
+    if abs(a - again) <= tol:
+        return None
+    return f"metric {name!r} is {stored!r}, its log gives {again!r} (allowed difference {tol:.2g})"
 
 
 def _zip_problem(path: Path) -> str | None:
@@ -804,4 +1120,5 @@ __all__ = [
     "file_digest",
     "git_revision",
     "package_versions",
+    "record_digest",
 ]
