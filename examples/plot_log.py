@@ -8,6 +8,10 @@ model's M) and, for TAC, ``diag_cond_MD`` (cond(M + D̄), the conditioned matrix
 
     python examples/plot_log.py LOG.npz [--png OUT.png]
     python examples/plot_log.py            # no log given: runs a 2 s TAC trial with the payload first
+    python examples/plot_log.py --quick    # the same with a 1 s trial (CI)
+
+Without a log the trial's log is saved as ``results/examples/plot_log/trial-tac.npz`` (below the
+current folder) and plotted beside it.
 """
 
 import argparse
@@ -24,15 +28,20 @@ from dqadmittance.sim.trial import TrialLog  # noqa: E402
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 parser.add_argument("log", nargs="?", help="a TrialLog .npz (default: run a short TAC trial and save it)")
 parser.add_argument("--png", help="output picture (default: the log's name with .png)")
+parser.add_argument("--quick", action="store_true",
+                    help="no LOG: run a 1 s TAC trial (instead of 2 s), save it and plot it (CI)")
 args = parser.parse_args()
+if args.quick and args.log is not None:
+    parser.error("--quick runs its own short trial: give a LOG or --quick, not both")
 
 if args.log is None:
     from dqadmittance.sim.testbed import Payload
     from dqadmittance.sim.trial import TrialSpec, run_trial
 
-    spec = TrialSpec(controller="tac", duration=2.0, payload=Payload(mass=0.44, t_on=0.0, t_off=1.4))
+    duration = 1.0 if args.quick else 2.0  # s; the payload is taken off at 70 %
+    spec = TrialSpec(controller="tac", duration=duration, payload=Payload(mass=0.44, t_on=0.0, t_off=0.7 * duration))
     args.log = str(run_trial(spec).save(Path("results/examples/plot_log/trial-tac.npz")))
-    print(f"ran a 2 s TAC trial with the 0.44 kg payload -> {args.log}")
+    print(f"ran a {duration:g} s TAC trial with the 0.44 kg payload -> {args.log}")
 
 log = TrialLog.load(args.log)
 png = Path(args.png) if args.png else Path(args.log).with_suffix(".png")

@@ -59,10 +59,44 @@ def _translation(rows: np.ndarray) -> np.ndarray:
     return 2.0 * _quat_mul(rows[:, 4:], conj)[:, 1:]
 
 
-def test_ideal_plant_example_runs():
-    out = _run("ideal_plant_closed_loop.py", "--duration", "2")
+def _ideal_plant_rows(out: str) -> dict[str, tuple[float, float]]:
+    rows = {}
     for name in NAMES:
-        assert f"{name}: d(T) =" in out
+        m = re.search(rf"{name}: d\(T\) = {NUM}   \|x - x_d\| = {NUM}\n", out)
+        assert m, out
+        rows[name] = (float(m.group(1)), float(m.group(2)))
+    return rows
+
+
+def test_ideal_plant_example_quick_prints_what_control_loop_computes():
+    """``--quick`` (2 s): the hand-written loop's printed errors are those of dqa.ControlLoop
+    stepping the same plant, admittance and gains (the loop the library ships)."""
+    import dqadmittance as dqa
+
+    out = _run("ideal_plant_closed_loop.py", "--quick")
+    assert out.startswith("expected after 30 s: d(T) = |vec8(x - x_c)| < 1e-4 and |vec8(x - x_d)| < 1e-3; this run: T = 2 s\n")
+    rows = _ideal_plant_rows(out)
+    robot = dqa.robot("lwr4", armature=0.1)
+    q0 = np.array(Q_PAPER)
+    x_d = robot.fkm(q0 + np.array([0.3, -0.2, 0.2, 0.3, -0.3, 0.2, 0.4]))
+    for name in NAMES:
+        plant = dqa.IdealPlant(robot, Ts=0.005)
+        outer = dqa.Admittance(M_d=1.5, B_d=300.0, K_d=100.0, Ts=plant.Ts)
+        inner = dqa.make_controller(name, Ts=plant.Ts, K_Pq=25.0, K_Dq=10.0, K_Iq=10.0, null_space_damping=1.0)
+        loop = dqa.ControlLoop(plant, outer, inner)
+        loop.reset(q0, x_d)
+        for _ in range(400):
+            step = loop.step()
+        # printed with 3 significant digits
+        assert rows[name] == pytest.approx((step.d, dqa.pose_distance(step.terms.x, x_d)), rel=5e-3), name
+        assert 1e-4 < rows[name][0] < 1e-2 and 0.05 < rows[name][1] < 0.2  # 2 s: still converging
+
+
+def test_ideal_plant_example_default_meets_the_bounds_it_states():
+    out = _run("ideal_plant_closed_loop.py")
+    assert out.startswith("expected after 30 s: d(T) = |vec8(x - x_c)| < 1e-4 and |vec8(x - x_d)| < 1e-3; this run: T = 30 s\n")
+    for name, (d, e) in _ideal_plant_rows(out).items():
+        assert 0 < d < 1e-4 and 0 < e < 1e-3, name
 
 
 def test_mujoco_trial_example_prints_what_its_logs_hold(tmp_path):
@@ -118,12 +152,44 @@ def test_plot_log_example_plots_a_saved_log(tmp_path):
     assert log.diag_cond_MD[-1] < log.diag_cond_M[-1]
 
 
-def test_plot_log_example_without_a_log_runs_one(tmp_path):
-    out = _run("plot_log.py", cwd=tmp_path)
+def test_plot_log_example_quick_runs_a_short_trial_and_plots_it(tmp_path):
+    """``--quick`` (no log): a 1 s TAC trial, saved below the current folder, plotted beside it;
+    the printed numbers are those of the saved log."""
+    out = _run("plot_log.py", "--quick", cwd=tmp_path)
     npz = tmp_path / "results" / "examples" / "plot_log" / "trial-tac.npz"
-    assert f"-> {npz.relative_to(tmp_path)}" in out
-    assert TrialLog.load(npz).meta["status"] == "ok"
-    assert (npz.with_suffix(".png")).read_bytes()[:4] == b"\x89PNG"
+    png = npz.with_suffix(".png")
+    assert out.startswith(f"ran a 1 s TAC trial with the 0.44 kg payload -> {npz.relative_to(tmp_path)}\n")
+    assert out.endswith(f"wrote {png.relative_to(tmp_path)}\n")
+    log = TrialLog.load(npz)
+    assert log.meta["status"] == "ok" and log.meta["controller"] == "tac" and len(log) == 200
+    assert "tac (ok), 200 steps, t = 0 .. 0.995 s" in out
+    m = re.search(rf"d: final {NUM} max {NUM} \[-\]", out)
+    assert m and [float(v) for v in m.groups()] == pytest.approx((log.d[-1], log.d.max()), rel=1e-4)
+    m = re.search(rf"\|f\|: max {NUM} N", out)  # the payload's weight, 0.44 kg x g, read by the sensor
+    assert m and float(m.group(1)) == pytest.approx(np.linalg.norm(log.wrench_eff[:, :3], axis=1).max(), rel=1e-4)
+    assert float(m.group(1)) == pytest.approx(0.44 * G, rel=0.05)
+    data = png.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n" and struct.unpack(">II", data[16:24]) == (800, 1000)
+
+
+def test_plot_log_example_refuses_a_log_with_quick(tmp_path):
+    done = subprocess.run([sys.executable, str(EXAMPLES / "plot_log.py"), "--quick", str(tmp_path / "x.npz")],
+                          capture_output=True, text=True, timeout=120, env=_env())
+    assert done.returncode == 2 and "give a LOG or --quick, not both" in done.stderr
+
+
+def test_every_example_has_a_quick_form_run_here():
+    """Every example but quickstart.py (the README's snippet verbatim, 10 s of simulated time
+    that runs in about a second; tests/test_readme.py runs it) takes ``--quick``, and this
+    module runs it with ``--quick``."""
+    source = Path(__file__).read_text(encoding="utf-8")
+    scripts = sorted(p.name for p in EXAMPLES.glob("*.py"))
+    assert "quickstart.py" in scripts and len(scripts) >= 6
+    for name in scripts:
+        if name == "quickstart.py":
+            continue
+        assert 'add_argument("--quick"' in (EXAMPLES / name).read_text(encoding="utf-8"), name
+        assert f'_run("{name}", "--quick"' in source, f"{name} --quick is not run by this module"
 
 
 def test_custom_controller_example_runs_its_law_in_the_loop():
