@@ -1,5 +1,5 @@
-"""dqadmittance.departures is the one list of departures: the README section is its Markdown,
-the report renders it with the run's values."""
+"""dqadmittance.departures is the one list of departures: docs/DEPARTURES.md is its Markdown
+(the README points there), the report renders it with the run's values."""
 
 from pathlib import Path
 
@@ -8,18 +8,25 @@ import pytest
 from dqadmittance import departures as D
 from dqadmittance.errors import InvalidInputError
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+ROOT = Path(__file__).resolve().parents[1]
+DOC = ROOT / D.DOC_PATH
 
 
-def _readme_section() -> str:
-    text = README.read_text(encoding="utf-8")
-    start = text.index(D.README_HEADING + "\n") + len(D.README_HEADING) + 1
+def _doc_section() -> str:
+    text = DOC.read_text(encoding="utf-8")
+    start = text.index(D.DOC_HEADING + "\n") + len(D.DOC_HEADING) + 1
     end = text.find("\n## ", start)
     return text[start:end if end >= 0 else len(text)].strip("\n") + "\n"
 
 
-def test_readme_section_is_the_rendered_list():
-    assert _readme_section() == D.to_markdown()
+def test_doc_section_is_the_rendered_list():
+    assert DOC.read_text(encoding="utf-8").startswith(D.DOC_HEADING + "\n")
+    assert _doc_section() == D.to_markdown()
+
+
+def test_readme_points_to_the_list():
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    assert f"`{D.DOC_PATH}`" in readme and "departs from the paper" in readme
 
 
 def test_every_departure_is_complete_and_named_in_the_markdown():
@@ -34,7 +41,7 @@ def test_every_departure_is_complete_and_named_in_the_markdown():
 
 
 def test_evidence_tests_exist():
-    root = README.parent
+    root = ROOT
     for d in D.DEPARTURES:
         for ref in (r.strip() for r in d.evidence.split(",")):
             if "::" not in ref:

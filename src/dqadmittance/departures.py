@@ -1,9 +1,10 @@
 """Where the simulation departs from the paper, and why — the one list.
 
 :data:`DEPARTURES` is the single source of this list: the HTML report renders it (section
-"How our simulation departs from the paper") and the README's section "Where the simulation
-departs from the paper, and why" is :func:`to_markdown` verbatim (``tests/test_departures.py``
-asserts the two are equal, so they cannot drift).  Each entry says what we do, why, which test
+"How our simulation departs from the paper") and ``docs/DEPARTURES.md`` (below its heading
+"Where the simulation departs from the paper, and why", which the README points to) is
+:func:`to_markdown` verbatim (``tests/test_departures.py`` asserts the two are equal, so they
+cannot drift).  Each entry says what we do, why, which test
 or measurement shows it, and the configuration key(s) that switch or size it;
 :func:`config_values` reads those keys' values from a resolved configuration (testbed keys
 through the testbed preset) so the report shows what the run actually used.
@@ -17,10 +18,13 @@ from typing import Any
 
 from .errors import InvalidInputError
 
-__all__ = ["Departure", "DEPARTURES", "to_markdown", "config_values", "README_HEADING"]
+__all__ = ["Departure", "DEPARTURES", "to_markdown", "config_values", "DOC_PATH", "DOC_HEADING"]
 
-#: The README heading whose section is :func:`to_markdown`.
-README_HEADING = "## Where the simulation departs from the paper, and why"
+#: The document (relative to the repository root) whose section under :data:`DOC_HEADING` is
+#: :func:`to_markdown`.
+DOC_PATH = "docs/DEPARTURES.md"
+#: The heading of that section.
+DOC_HEADING = "# Where the simulation departs from the paper, and why"
 
 
 @dataclass(frozen=True)
@@ -126,7 +130,7 @@ DEPARTURES: tuple[Departure, ...] = (
 
 
 def to_markdown(departures: tuple[Departure, ...] = DEPARTURES) -> str:
-    """The README section's body: one bullet per departure (what — why — evidence — keys)."""
+    """The body of :data:`DOC_PATH`'s section: one bullet per departure (what — why — evidence — keys)."""
     lines = []
     for d in departures:
         keys = ", ".join(f"`{k}`" for k in d.config)
