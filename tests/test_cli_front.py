@@ -3,8 +3,10 @@ options, units and aliases, the model card's two cond(M), report of a simulate o
 
 import os
 import re
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -148,3 +150,125 @@ def test_report_of_a_simulate_output(tmp_path, capsys):
         assert (tmp_path / "report" / "figures" / f"{stem}.png").stat().st_size > 1000
     rc, _, err = _run(["report", str(tmp_path / "report" / "figures")], capsys)
     assert rc == 2 and "simulate --out folder (trial-*.npz)" in err
+
+
+# --------------------------------------------------------------------------------------------
+# exit status: each code of docs/GUIDE.md's table, from a real short run
+
+ROOT = Path(__file__).resolve().parents[1]
+# TPID with the paper's gains on the plant without rotor inertia diverges within a few steps (docs/DEPARTURES.md)
+DIVERGES = ["--set", "sim.testbed.rotor_inertia_fraction=0", "--set", "sim.testbed.controller_armature=0"]
+SMALL_CAMPAIGN = ["campaign", "--quick", "--trials-per-start", "1", "--duration", "1", "--set", 'campaign.controllers=["tpid"]',
+                  "--jobs", "1", "--no-progress"]
+
+
+def test_the_exit_status_is_documented_the_same_everywhere():
+    guide = (ROOT / "docs" / "GUIDE.md").read_text(encoding="utf-8")
+    section = guide[guide.index("## Exit status"):]
+    section = section[:section.index("\n## ")]
+    rows = [line.split("|")[1].strip() for line in section.splitlines() if re.match(r"\| \d+ \|", line)]
+    assert rows == ["0", "1", "2", "130", "143"]
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    line = " ".join(readme[readme.index("Exit status: 0 done"):].split("docs/GUIDE.md")[0].split())
+    for claim in ("0 done (in an experiment, diverged and stopped trials are results, not errors)",
+                  "1 `simulate`'s trial diverged or stopped, or an experiment's trial raised an error (rerun to retry)",
+                  "2 bad input", "130 Ctrl-C", "143 SIGTERM"):
+        assert claim in line, line
+    epilog = " ".join(build_parser().epilog.split())
+    assert "0 done (an experiment's diverged or stopped trials are results, not errors)" in epilog
+    assert "1 simulate's trial diverged or stopped, or an experiment's trial raised an error" in epilog
+
+
+def test_simulate_exit_status_1_when_the_trial_diverges_and_2_for_an_existing_output(tmp_path, capsys):
+    argv = ["simulate", "--controller", "tpid", "--duration", "1", *DIVERGES, "--no-snapshot", "--no-progress",
+            "--out", str(tmp_path)]
+    rc, out, err = _run(argv, capsys)
+    assert rc == 1 and "dqadmittance: trial diverged at step" in err and "tpid diverged:" in out
+    log = TrialLog.load(tmp_path / "trial-tpid-seed0.npz")  # the partial log is kept
+    assert log.meta["status"] == "diverged" and 0 < len(log) < 200
+    rc, _, err = _run(argv, capsys)  # the same again: its log is there, no --force
+    assert rc == 2 and err.startswith("dqadmittance: error:") and "--force" in err
+    rc, _, err = _run(["simulate", "--duration", "-1", "--out", str(tmp_path / "b")], capsys)
+    assert rc == 2 and err.strip() == "dqadmittance: error: duration must be a positive finite number, got -1.0"
+
+
+def test_an_experiment_whose_trials_diverge_exits_0(tmp_path, capsys):
+    """Diverged trials are results: the campaign and the sweep finish with exit status 0."""
+    rc, out, err = _run([*SMALL_CAMPAIGN, *DIVERGES, "--out", str(tmp_path / "c")], capsys)
+    assert rc == 0, err
+    assert "campaign: 3/3 trials finished, 3 run now in" in out and ", 3 diverged" in out
+    assert "FAILED" not in out and "retry" not in err
+    rc, out, err = _run(["sweep", "--grid", "sim.testbed.controller_armature=0,0.01", "--set", "sim.testbed.rotor_inertia_fraction=0",
+                         "--set", "campaign.trials_per_start=1", "--set", "campaign.duration=1",
+                         "--set", 'campaign.controllers=["tpid"]', "--jobs", "1", "--no-progress", "--no-report",
+                         "--out", str(tmp_path / "s")], capsys)
+    assert rc == 0, err
+    assert out.count("3/3 trials finished") == 2 and out.count(", 3 diverged") == 2 and "study: 6/6 trials finished" in out
+
+
+def test_an_experiment_with_a_trial_that_raises_exits_1_and_the_rerun_retries_it(tmp_path, capsys, monkeypatch):
+    """A real campaign in this process (``--jobs 1``) in which one trial raises (injected here:
+    the stand-in for a crash in a trial): exit 1, its error recorded; the same command again
+    runs only that trial and exits 0."""
+    from dqadmittance.experiments import sim_adapter
+
+    real = sim_adapter.run_request
+    broken = {}
+
+    def run_request(request, **kwargs):
+        if not broken:
+            broken["id"] = request.id
+            raise RuntimeError("injected: the trial function crashed")
+        return real(request, **kwargs)
+
+    monkeypatch.setattr(sim_adapter, "run_request", run_request)
+    argv = [*SMALL_CAMPAIGN, "--out", str(tmp_path)]
+    rc, out, err = _run(argv, capsys)
+    assert rc == 1
+    assert "campaign: 2/3 trials finished" in out and f"FAILED {broken['id']}: RuntimeError: injected" in out
+    assert "1 FAILED (rerun to retry; see trials/*.error.json)" in out
+    assert (tmp_path / "trials" / f"{broken['id']}.error.json").is_file()
+    rc, out, err = _run(argv, capsys)
+    assert rc == 0, err
+    assert "campaign: 3/3 trials finished, 2 from earlier runs, 1 run now in" in out
+
+
+def _start(args: list[str]) -> subprocess.Popen:
+    """The real command line in a child whose SIGINT is the default (it may be ignored where the
+    suite itself was started in the background), so that Python turns Ctrl-C into KeyboardInterrupt."""
+    env = dict(os.environ, PYTHONPATH=SRC)
+    return subprocess.Popen([sys.executable, "-m", "dqadmittance", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, env=env, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+
+
+@pytest.mark.parametrize("sig, status, message", [(signal.SIGINT, 130, "dqadmittance: interrupted"),
+                                                  (signal.SIGTERM, 143, "dqadmittance: terminated (SIGTERM)")])
+def test_simulate_stopped_by_a_signal_exits_128_plus_its_number(tmp_path, sig, status, message):
+    proc = _start(["simulate", "--duration", "300", "--no-snapshot", "--no-progress", "--out", str(tmp_path)])
+    try:
+        assert proc.stdout.readline().startswith("task: ")  # printed as the trial starts
+        time.sleep(0.3)
+        proc.send_signal(sig)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    assert proc.returncode == status == 128 + sig, err
+    assert err.strip().endswith(message), err
+    assert not list(tmp_path.iterdir())  # the trial is abandoned: no log written
+
+
+def test_ctrl_c_stops_a_campaign_with_exit_status_130_keeping_the_finished_trials(tmp_path):
+    """(SIGTERM, 143, is tested the same way in tests/faults/test_kill_resume.py.)"""
+    proc = _start(["campaign", "--quick", "--set", "campaign.duration=4", "--jobs", "2", "--no-progress", "--out", str(tmp_path)])
+    try:
+        t0 = time.monotonic()
+        while not list((tmp_path / "trials").glob("*.json")) and proc.poll() is None and time.monotonic() - t0 < 120:
+            time.sleep(0.05)
+        assert proc.poll() is None, "the campaign ended before it could be interrupted"
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        proc.kill()
+    assert proc.returncode == 130, err
+    assert "every finished trial is stored" in err and "run the same command again to resume" in err
+    assert 1 <= len(list((tmp_path / "trials").glob("*.json"))) < 18

@@ -89,9 +89,10 @@ examples:
   dqadmittance config --write my.toml        every setting with its default and meaning
   dqadmittance reproduce --config my.toml    ... then run with it (also: wrench, campaign, simulate)
 
-exit status: 0 done, 1 some trials failed or stopped (rerun to retry), 2 bad input,
-130 interrupted (Ctrl-C), 143 terminated (SIGTERM).  Run `dqadmittance COMMAND --help` for
-the options of a command."""
+exit status: 0 done (an experiment's diverged or stopped trials are results, not errors),
+1 simulate's trial diverged or stopped, or an experiment's trial raised an error (rerun to
+retry it), 2 bad input, 130 interrupted (Ctrl-C), 143 terminated (SIGTERM); per command:
+docs/GUIDE.md.  Run `dqadmittance COMMAND --help` for the options of a command."""
 
 
 def _version() -> str:
@@ -172,9 +173,11 @@ def sigterm_as_interrupt():
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run one command.  Exit status: 0 done, 1 some trials failed (rerun to retry), 2 our
-    error (bad input, a results directory in use or made with another configuration),
-    130 interrupted by Ctrl-C, 143 stopped by SIGTERM.  SIGTERM is handled like Ctrl-C: no
+    """Run one command.  Exit status (docs/GUIDE.md, "Exit status"): 0 done (an experiment's
+    diverged or stopped trials are results), 1 ``simulate``'s trial diverged or stopped, or an
+    experiment's trial raised an error (rerun to retry it), 2 our error (bad input, a results
+    directory in use or made with another configuration), 130 interrupted by Ctrl-C, 143
+    stopped by SIGTERM.  SIGTERM is handled like Ctrl-C: no
     new trial starts, the running ones finish and are stored (a second signal abandons them)."""
     parser = build_parser()
     args = parser.parse_args(argv)

@@ -63,6 +63,8 @@ def test_reproduce_quick_end_to_end(tmp_path, capsys):
     wall = time.perf_counter() - t0
     text = capsys.readouterr().out
     assert rc == 0, text
+    # the quick campaign (seeded) has diverged trials: results, not errors, so still exit 0 (docs/GUIDE.md)
+    assert "campaign: 18/18 trials finished" in text and " diverged" in text.split("campaign: ")[1].splitlines()[0], text
     report = out / "report" / "report.html"
     assert f"report: {report.resolve()}" in text
     html = report.read_text()
