@@ -856,7 +856,8 @@ class ResultsStore:
     def metrics_frame(self, records: Iterable[Mapping[str, Any]] | None = None):
         """DataFrame, one row per finished trial: id, controller, pair, start, status, reason,
         wall_s, one column per metric (NaN where a trial has none) and one ``events_<name>``
-        column per event count of the trial (``record["events"]``; NaN where a record has none).
+        column per event count of the trial (``record["events"]``; NaN where a record has none);
+        a ``fault_injected`` column (bool) only where some trial had faults injected by the bench.
         ``records`` default: :meth:`records` (damaged trials left out)."""
         import pandas as pd
 
@@ -876,8 +877,12 @@ class ResultsStore:
                 row[k] = float("nan") if v is None else v
             for k, v in (rec.get("events") or {}).items():
                 row[f"events_{k}"] = float("nan") if v is None else v
+            if rec.get("fault_injected"):
+                row["fault_injected"] = True
             rows.append(row)
         df = pd.DataFrame(rows)
+        if "fault_injected" in df:  # only where the bench injected faults: other tables unchanged
+            df["fault_injected"] = df["fault_injected"].fillna(False).astype(bool)
         if len(df) and "pair" in df and df["pair"].notna().all():
             df["pair"] = df["pair"].astype(int)
         return df
