@@ -259,7 +259,7 @@ def test_simulate_stopped_by_a_signal_exits_128_plus_its_number(tmp_path, sig, s
 
 def test_ctrl_c_stops_a_campaign_with_exit_status_130_keeping_the_finished_trials(tmp_path):
     """(SIGTERM, 143, is tested the same way in tests/faults/test_kill_resume.py.)"""
-    proc = _start(["campaign", "--quick", "--set", "campaign.duration=4", "--jobs", "2", "--no-progress", "--out", str(tmp_path)])
+    proc = _start(["campaign", "--quick", "--set", "campaign.duration=2", "--jobs", "2", "--no-progress", "--out", str(tmp_path)])
     try:
         t0 = time.monotonic()
         while not list((tmp_path / "trials").glob("*.json")) and proc.poll() is None and time.monotonic() - t0 < 120:
