@@ -174,6 +174,35 @@ def test_report_document_intro_departures_why_appendix_quick(tmp_path, result):
     assert "QUICK MODE" not in html2 and "<h2>Why we differ</h2>" not in html2
 
 
+def test_every_table_of_the_report_scrolls_sideways(tmp_path, result):
+    """Every table — the paper's side by side, ours, the comparison, the template's own (metric
+    definitions, the disagreements), a section's, the appendix — sits in a container that scrolls
+    sideways (a wide table is not cut at the page's width), the CSS rule in the page."""
+    from dqadmittance.analysis.report import ReportSection, why_we_differ
+    from tests.html_checks import assert_every_table_scrolls
+
+    df, res = result
+    df = df.assign(id=[f"t{i}" for i in range(len(df))])
+    tables = res.tables()
+    tables["metrics"] = T.Table("metrics", "Per-trial metrics", df)
+    why = why_we_differ(res.comparison, res.sample_size, df, table1_ours=res.table1_ours)
+    assert why["disagreements"]  # the template's table of them is rendered
+    wide = pd.DataFrame(np.arange(3 * 40).reshape(3, 40) * 1e6, columns=[f"a long column name {i}" for i in range(40)])
+    section = ReportSection("A wide table", paragraphs=("40 columns",), tables={"wide": wide})
+    path = write_report(tmp_path / "r", config={"quick": False}, tables=tables, figures=[], comparison=res.comparison, why=why,
+                        sections=[section])
+    html = path.read_text(encoding="utf-8")
+    n = assert_every_table_scrolls(html, at_least=10)
+    # the ones named above are among them
+    for caption in ("Cell-by-cell comparison", "The disagreements and the sample size each metric needs", "Paper — Table 3",
+                    "Per-trial metrics", "wide"):
+        assert f"<caption>{caption}" in html, caption
+    assert "<th class=\"txt\">metric</th><th class=\"txt\">definition</th>" in html
+    assert html.count('<div class="table-scroll"><table>') == n
+    # side by side: the halves may shrink below their table's width (then it scrolls)
+    assert ".side>div{flex:1 1 45%;min-width:0}" in html
+
+
 def test_figure_captions_name_the_paper_figure(tmp_path, result):
     df, res = result
     figs = F.fig9_error_boxplots(df, tmp_path / "f") + F.fig10_control_boxplots(df, tmp_path / "f")

@@ -24,6 +24,8 @@ from dqadmittance.experiments.study import (
     study_points,
 )
 
+from tests.html_checks import assert_every_table_scrolls
+
 from .exp_fakes import FakeTrial, fake_metrics
 
 SERIAL = SerialExecutor()
@@ -287,6 +289,7 @@ def test_study_report_has_a_figure_per_claim_group_and_parameter_and_the_verdict
     path = write_study_report(study, n_boot=100)
     assert path == tmp_path / "s" / "report" / "study.html"
     text = path.read_text()
+    assert_every_table_scrolls(text, at_least=2)  # the verdicts and the points: wide, they scroll sideways
     rep = path.parent
     groups = [g for g, _ in CLAIM_GROUPS if g != "other"]
     for g in groups:

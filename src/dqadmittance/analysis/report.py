@@ -40,6 +40,8 @@ __all__ = [
     "agreement_statements",
     "median_statements",
     "html_table",
+    "TABLE_SCROLL",
+    "TABLE_SCROLL_CSS",
     "failures_section",
     "paired_section",
     "claims_section",
@@ -65,6 +67,12 @@ PAPER_CITATION: dict[str, Any] = {
     ),
 }
 
+#: the class of the container every HTML table of the reports sits in, and its CSS rule (in each
+#: page's style sheet): a table wider than the page scrolls sideways instead of being cut
+TABLE_SCROLL = "table-scroll"
+TABLE_SCROLL_CSS = ".table-scroll{overflow-x:auto;max-width:100%}"
+
+
 def _e(s: Any) -> str:
     return html.escape(str(s), quote=True)
 
@@ -81,7 +89,9 @@ def html_table(
     row_class: Sequence[str] | None = None,
 ) -> str:
     """Render a DataFrame (or :class:`Table`, whose ``bold`` mask is honoured) as an HTML table;
-    cells are formatted with :func:`format_p` and escaped."""
+    cells are formatted with :func:`format_p` and escaped. The table sits in a
+    ``<div class="table-scroll">`` (:data:`TABLE_SCROLL_CSS`: a wide table scrolls sideways
+    instead of being cut at the page's width)."""
     if isinstance(table, Table):
         df, bold, cap = table.data, table.bold, caption or table.caption
     elif isinstance(table, pd.DataFrame):
@@ -90,7 +100,7 @@ def html_table(
         raise InvalidInputError(f"expected a Table or DataFrame, got {type(table).__name__}")
     if index is None:
         index = not (isinstance(df.index, pd.RangeIndex) and df.index.name is None)
-    out = ["<table>"]
+    out = [f'<div class="{TABLE_SCROLL}"><table>']
     if cap:
         out.append(f"<caption>{_e(cap)}</caption>")
     head = ([f'<th class="txt">{_e(df.index.name or "")}</th>'] if index else []) + [
@@ -110,7 +120,7 @@ def html_table(
             kattr = f' class="{" ".join(klass)}"' if klass else ""
             cells.append(f"<td{kattr}>{s}</td>")
         out.append(f"<tr{cls}>" + "".join(cells) + "</tr>")
-    out.append("</tbody></table>")
+    out.append("</tbody></table></div>")
     return "\n".join(out)
 
 
@@ -564,6 +574,7 @@ def _environment():
     env.filters["pct"] = lambda v, nd=0: "-" if v is None or (isinstance(v, float) and not math.isfinite(v)) else f"{100.0 * float(v):.{nd}f} %"
     env.filters["sig"] = lambda v, nd=3: "-" if v is None else (f"{float(v):.{nd}g}" if math.isfinite(float(v)) else "-")
     env.globals["table"] = lambda tab, **kw: Markup(html_table(tab, **kw))
+    env.globals["table_scroll_css"] = Markup(TABLE_SCROLL_CSS)
     return env
 
 

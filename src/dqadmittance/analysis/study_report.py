@@ -441,7 +441,7 @@ def _e(s: Any) -> str:
 
 def _verdict_html(wide: pd.DataFrame) -> str:
     cols = list(wide.columns)
-    out = ["<table><caption>Verdict of each claim (rows) at each point (columns): holds / reverses / undecided "
+    out = ["<div class='table-scroll'><table><caption>Verdict of each claim (rows) at each point (columns): holds / reverses / undecided "
            "(rule: dqadmittance.analysis.claims)</caption><thead><tr><th class='txt'>claim</th>"]
     out += [f"<th class='txt'>{_e(c)}</th>" for c in cols] + ["</tr></thead><tbody>"]
     for claim, row in wide.iterrows():
@@ -455,7 +455,7 @@ def _verdict_html(wide: pd.DataFrame) -> str:
             else:
                 cells.append("<td class='txt'>–</td>")
         out.append("<tr>" + "".join(cells) + "</tr>")
-    out.append("</tbody></table>")
+    out.append("</tbody></table></div>")
     return "\n".join(out)
 
 
@@ -586,6 +586,8 @@ def write_study_report(
     body.append("<h2>Notes</h2><ul>" + "".join(f"<li>{_e(n)}</li>" for n in all_notes) + "</ul>")
     body.append("<h2>Study definition</h2>")
     body.append(f"<pre>{html.escape(defn.to_toml(), quote=False)}</pre>")
+    from .report import TABLE_SCROLL_CSS
+
     doc = ('<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
-           f"<title>Study {_e(defn.name)}</title><style>{_CSS}</style></head><body>\n" + "\n".join(body) + "\n</body></html>\n")
+           f"<title>Study {_e(defn.name)}</title><style>{_CSS}{TABLE_SCROLL_CSS}</style></head><body>\n" + "\n".join(body) + "\n</body></html>\n")
     return atomic_write_text(out / "study.html", doc)

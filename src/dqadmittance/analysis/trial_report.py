@@ -66,6 +66,7 @@ def write_trial_report(results: str | Path, report_dir: str | Path | None = None
     """
     from ..sim.trial import TrialLog
     from . import figures as figs
+    from .report import TABLE_SCROLL, TABLE_SCROLL_CSS
 
     results = Path(results)
     paths = trial_logs_in(results)
@@ -93,12 +94,12 @@ def write_trial_report(results: str | Path, report_dir: str | Path | None = None
         notes.append("no trial logged a step: there is nothing to plot")
     for name, log in logs.items():
         rows = "\n".join(f"<tr><th>{html.escape(k)}</th><td>{html.escape(v)}</td></tr>" for k, v in _meta_rows(log))
-        sections.append(f"<h2>Trial {html.escape(name)}</h2>\n<table>\n{rows}\n</table>")
+        sections.append(f"<h2>Trial {html.escape(name)}</h2>\n<div class=\"{TABLE_SCROLL}\"><table>\n{rows}\n</table></div>")
     body = "\n".join(sections + [f"<p class=note>{html.escape(n)}</p>" for n in notes])
     page = (
         "<!doctype html>\n<html><head><meta charset=utf-8><title>dqadmittance trial report</title>"
         "<style>body{font-family:sans-serif;max-width:1100px;margin:auto}th{text-align:left;padding-right:1em;"
-        "vertical-align:top}td{font-family:monospace}</style></head><body>\n"
+        f"vertical-align:top}}td{{font-family:monospace}}{TABLE_SCROLL_CSS}</style></head><body>\n"
         f"<h1>Trial report: {html.escape(str(results))}</h1>\n"
         "<p>One or more single trials of <code>dqadmittance simulate</code>; the campaign statistics need "
         "<code>dqadmittance reproduce</code>.</p>\n"
