@@ -12,7 +12,7 @@ import pytest
 import scipy.ndimage
 import scipy.signal
 
-from dqadmittance.analysis.contact import contact_metrics
+from dqadmittance.analysis.contact import contact_metrics, sensor_force_range
 from dqadmittance.errors import ConfigError, InvalidInputError
 from dqadmittance.experiments.config import load_config
 from dqadmittance.experiments.contact import (
@@ -26,6 +26,7 @@ from dqadmittance.experiments.contact import (
 from dqadmittance.sim.contact import SURFACE_GEOM, TIP_GEOM, Surface, surface_fragments
 from dqadmittance.sim.mujoco_plant import MujocoPlant
 from dqadmittance.sim.testbed import get_preset
+from tests.html_checks import assert_every_table_scrolls
 
 Q0 = (0.0, 0.5, np.pi / 2, -np.pi / 2, 0.0, 0.0, 0.0)
 
@@ -260,6 +261,10 @@ def test_cli_quick_run_every_controller_touches_and_resume_skips(tmp_path, capsy
         assert log.contact_force[-1] / log.penetration[-1] == pytest.approx(1e4, rel=0.02)
     report = (root / "report" / "report.html").read_text()
     assert "Contact experiment" in report and "data:image/png;base64" in report
+    assert_every_table_scrolls(report)  # the per-trial table scrolls sideways on a narrow page
+    # the peak plot marks the sensor's range: the trials' testbed's Fz range (ATI Mini45: 290 N)
+    logs = {(row["stiffness"], row["controller"]): TrialLog.load(root / "trials" / f"{row['id']}.npz") for _, row in df.iterrows()}
+    assert sensor_force_range(logs) == 290.0
     for stem in ("contact_force", "contact_peak"):
         assert (root / "report" / "figures" / f"{stem}.png").is_file()
     assert (root / "report" / "contact.csv").read_text().startswith("controller,stiffness [N/m],status")
@@ -319,6 +324,8 @@ def test_reproduce_runs_the_contact_experiment_and_reports_it(tmp_path):
     assert result.complete and result.summaries["contact"].total == 3
     html = result.report.read_text()
     assert "Contact with a stiff surface (addition, not in the paper)" in html
+    assert_every_table_scrolls(html, at_least=5)  # the contact table among the main report's
+    assert_every_table_scrolls((tmp_path / "out" / "report" / "contact" / "report.html").read_text())
     assert "contact/report.html" in html and (tmp_path / "out" / "report" / "contact" / "report.html").exists()
     rows = pd.read_csv(tmp_path / "out" / "report" / "contact.csv")
     assert sorted(rows["controller"]) == ["TAC", "TIDFL", "TPID"]

@@ -8,7 +8,8 @@ figures, a report section and a report page.
   first instant after which f stays within ``±band × steady`` for good; NaN if the last sample
   is outside), time of the first touch.
 * :func:`force_figure` (force vs time, one panel per stiffness, one line per controller, the
-  predicted steady force dashed) and :func:`peak_figure` (peak and steady force vs stiffness).
+  predicted steady force dashed) and :func:`peak_figure` (peak and steady force vs stiffness,
+  log-log, with the F/T sensor's range).
 * :func:`contact_section` — the section's HTML and its table as CSV text, for the main report.
 * :func:`write_contact_report` — ``report.html`` of a contact results directory
   (``templates/contact.html.j2``), what ``dqadmittance report DIR`` writes for one.
@@ -172,33 +173,110 @@ def force_figure(logs: Mapping[tuple[float, str], Any], out_dir: str | Path, ste
     return save_figure(fig, out_dir, stem)
 
 
-def peak_figure(df: pd.DataFrame, out_dir: str | Path, stem: str = "contact_peak") -> list[Path]:
-    """Peak (filled) and steady (open) contact force vs surface stiffness per controller, the
-    predicted steady force dashed; a trial that did not finish ``ok`` is drawn with an x."""
-    from .figures import plt, save_figure
+def sensor_force_range(logs: Mapping[tuple[float, str], Any]) -> float | None:
+    """The F/T sensor's force range along the tool axis [N] (``ft_range`` Fz of the trials'
+    testbed: the contact force is normal to the surface, along the flange z axis), or ``None``
+    if no log records it; the largest if the trials differ."""
+    ranges = []
+    for log in logs.values():
+        ft = log.meta.get("spec", {}).get("testbed", {}).get("ft_range")
+        if ft is not None and len(ft) == 6:
+            ranges.append(float(ft[2]))
+    return max(ranges) if ranges else None
+
+
+def peak_plot(df: pd.DataFrame, *, sensor_range: float | None = None, threshold: float = 0.01):
+    """The figure of :func:`peak_figure`, open (the caller saves or closes it): peak (filled) and
+    steady (open) contact force vs surface stiffness per controller on **log-log** axes (peaks
+    from a few N to ~1000 N on one plot), the predicted steady force dotted, a trial that did not
+    finish ``ok`` an x with its status written beside it, and the F/T sensor's range
+    ``sensor_range`` [N] (dash-dot, the band above it shaded) if given. A force at or below
+    ``threshold`` (no contact: 0 N) cannot sit on a log axis: it is drawn as a triangle on
+    the axis floor. Every finite value is inside the axis limits."""
+    from matplotlib.lines import Line2D
+    from matplotlib.ticker import FuncFormatter
+
+    from .figures import plt
 
     need = {"controller", "stiffness", "peak_force", "steady_force", "status"}
     if not need <= set(df.columns) or not len(df):
         raise InvalidInputError(f"the contact metrics need the columns {sorted(need)}")
-    fig, ax = plt.subplots(figsize=(5.2, 3.6))
+    if sensor_range is not None and not (math.isfinite(sensor_range) and sensor_range > 0):
+        raise InvalidInputError(f"sensor_range must be a positive number [N], got {sensor_range!r}")
+    values = [df["peak_force"], df["steady_force"]] + ([df["predicted_force"]] if "predicted_force" in df.columns else [])
+    v = np.concatenate([np.asarray(x, dtype=float) for x in values])
+    v = v[np.isfinite(v)]
+    above = v[v > threshold]
+    lo = float(above.min()) if len(above) else 1.0
+    hi = max(float(above.max()) if len(above) else 1.0, sensor_range or 0.0)
+    floor = lo / 2.0  # where a no-contact value is drawn
+    ylim = (floor / 1.5, hi * 2.0)
+
+    def shown(y):  # no contact → the floor; NaN stays NaN (not drawn)
+        y = np.asarray(y, dtype=float)
+        return np.where(np.isfinite(y) & (y <= threshold), floor, y)
+
+    ks = np.asarray(df["stiffness"], dtype=float)
+    xlim = (ks.min() / 1.6, ks.max() * 1.6)
+    fig, ax = plt.subplots(figsize=(7.6, 4.2))
+    any_floor = False
     for ctrl in _order(df["controller"]):
         d = df[df["controller"] == ctrl].sort_values("stiffness")
         c = COLORS.get(ctrl)
-        ax.plot(d["stiffness"], d["peak_force"], "o-", color=c, label=f"{LABELS.get(ctrl, ctrl)} peak")
-        ax.plot(d["stiffness"], d["steady_force"], "s--", color=c, mfc="none", label=f"{LABELS.get(ctrl, ctrl)} steady")
+        name = LABELS.get(ctrl, ctrl)
+        for col, style, fill, what in (("peak_force", "o-", c, "peak"), ("steady_force", "s--", "none", "steady")):
+            y = np.asarray(d[col], dtype=float)
+            none = np.isfinite(y) & (y <= threshold)
+            # the line through every point; its marker only where there was contact
+            ax.plot(d["stiffness"], shown(y), style, color=c, mfc=fill, markevery=list(~none), label=f"{name} {what}")
+            if none.any():
+                any_floor = True
+                ax.plot(d["stiffness"][none], np.full(none.sum(), floor), "v", color=c, ms=8, mfc=fill)
         bad = d[d["status"] != "ok"]
-        if len(bad):
-            ax.plot(bad["stiffness"], bad["peak_force"], "x", color="k", ms=10, mew=2)
+        for _, r in bad.iterrows():
+            y = float(shown([r["peak_force"]])[0])
+            if np.isfinite(y):
+                ax.plot(r["stiffness"], y, "x", color="k", ms=10, mew=2)
+                right = r["stiffness"] > math.sqrt(xlim[0] * xlim[1])  # the label towards the middle
+                ax.annotate(f"{name}: {r['status']}", (r["stiffness"], y), textcoords="offset points",
+                            xytext=(-8 if right else 8, -5), fontsize=7, ha="right" if right else "left", va="top")
     if "predicted_force" in df.columns:
         p = df.drop_duplicates("stiffness").sort_values("stiffness")
-        ax.plot(p["stiffness"], p["predicted_force"], "k:", lw=1.0, label="predicted steady")
+        ax.plot(p["stiffness"], shown(p["predicted_force"]), "k:", lw=1.0, label="predicted steady")
+    handles, labels = ax.get_legend_handles_labels()
+    if sensor_range is not None:
+        ax.axhline(sensor_range, color="tab:purple", ls="-.", lw=1.2)
+        ax.axhspan(sensor_range, ylim[1], color="tab:purple", alpha=0.07, lw=0)
+        handles.append(Line2D([], [], color="tab:purple", ls="-.", lw=1.2))
+        labels.append(f"F/T sensor range (Fz, {sensor_range:g} N)")
+    if (df["status"] != "ok").any():
+        handles.append(Line2D([], [], color="k", marker="x", ls="none", ms=8, mew=2))
+        labels.append("did not finish ok")
+    if any_floor:
+        handles.append(Line2D([], [], color="0.4", marker="v", ls="none", ms=7))
+        labels.append(f"no contact (<= {threshold:g} N)")
     ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_ylim(*ylim)
+    ax.set_xlim(*xlim)
+    ax.yaxis.set_major_formatter(FuncFormatter(lambda y, _: f"{y:g}"))
     ax.set_xlabel("surface stiffness K [N/m]")
-    ax.set_ylabel("normal contact force [N]")
+    ax.set_ylabel("normal contact force [N] (log scale)")
+    ax.set_title("Peak and steady contact force", fontsize=10)
     ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=7, ncol=2)
+    ax.legend(handles, labels, fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
     fig.tight_layout()
-    return save_figure(fig, out_dir, stem)
+    return fig
+
+
+def peak_figure(df: pd.DataFrame, out_dir: str | Path, stem: str = "contact_peak", *, sensor_range: float | None = None,
+                threshold: float = 0.01) -> list[Path]:
+    """Peak (filled) and steady (open) contact force vs surface stiffness per controller, log-log
+    (:func:`peak_plot`, with the F/T sensor's range ``sensor_range`` [N] if given). PNG (and PDF
+    inside :func:`~dqadmittance.analysis.figures.figure_formats`)."""
+    from .figures import save_figure
+
+    return save_figure(peak_plot(df, sensor_range=sensor_range, threshold=threshold), out_dir, stem)
 
 
 # ------------------------------------------------------------------------------------------
@@ -283,9 +361,10 @@ def write_contact_report(results: str | Path, out_dir: str | Path) -> Path:
     figures: list[Path] = []
     if logs:
         figures += force_figure(logs, fig_dir)
-    if len(df) and "stiffness" in df.columns:
-        figures += peak_figure(df, fig_dir)
     config = store.manifest().get("config", {})
+    if len(df) and "stiffness" in df.columns:
+        figures += peak_figure(df, fig_dir, sensor_range=sensor_force_range(logs),
+                               threshold=float(_settings(config)["contact_threshold"]))
     section_html, csv_text = contact_section(df, figures, config, notes)
     out.mkdir(parents=True, exist_ok=True)
     (out / "contact.csv").write_text(csv_text)
@@ -318,5 +397,7 @@ __all__ = [
     "force_figure",
     "load_contact",
     "peak_figure",
+    "peak_plot",
+    "sensor_force_range",
     "write_contact_report",
 ]
