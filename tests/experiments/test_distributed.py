@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import importlib
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -27,10 +28,12 @@ from dqadmittance.errors import DQAdmittanceError
 from dqadmittance.experiments.campaign import campaign_requests, open_campaign_store, run_trials
 from dqadmittance.experiments.config import load_config
 from dqadmittance.experiments.distributed import (
+    DEFAULT_CONNECT_TIMEOUT,
     ClusterError,
     DaskExecutor,
     StoreNotVisibleError,
     _probe_worker,
+    check_address,
     run_checked,
     software_fingerprint,
 )
@@ -441,30 +444,103 @@ def test_a_worker_that_cannot_see_the_store_is_refused(tmp_path, monkeypatch):
     ex._check_workers(_FakeClient({}), [str(tmp_path)])  # same filesystem, same software: fine
 
 
-def test_unreachable_scheduler_is_a_clear_error(tmp_path):
+def _free_port() -> int:
     import socket
 
-    with socket.socket() as s:  # a free port nobody listens on
+    with socket.socket() as s:  # bound and closed again: nobody listens on it
         s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    ex = DaskExecutor(f"tcp://127.0.0.1:{port}", connect_timeout=1.0, verbose=False)
-    with pytest.raises(ClusterError, match="cannot reach the Dask scheduler"):
+        return s.getsockname()[1]
+
+
+def test_unreachable_scheduler_is_a_clear_error(tmp_path):
+    ex = DaskExecutor(f"tcp://127.0.0.1:{_free_port()}", connect_timeout=1.0, verbose=False)
+    t0 = time.monotonic()
+    with pytest.raises(ClusterError, match=r"cannot reach the Dask scheduler .* within 1 s \(ConnectionRefusedError"):
         list(ex.run(len, ["a"]))
+    with pytest.raises(ClusterError, match="within 1 s"):
+        ex.check_reachable()
+    assert time.monotonic() - t0 < 2 * 1.0 + 3.0  # the connect timeout, twice, not Dask's 30 s
+
+
+def test_the_reachable_check_and_a_silent_endpoint(cluster):
+    DaskExecutor(cluster.address, verbose=False).check_reachable()  # a real scheduler answers
+    import socket
+
+    with socket.socket() as server:  # accepts the connection but never answers Dask's handshake
+        server.bind(("127.0.0.1", 0))
+        server.listen()
+        ex = DaskExecutor(f"tcp://127.0.0.1:{server.getsockname()[1]}", connect_timeout=1.0, verbose=False)
+        t0 = time.monotonic()
+        with pytest.raises(ClusterError, match="within 1 s"):
+            ex.check_reachable()
+        assert time.monotonic() - t0 < 1.0 + 2.0
+
+
+@pytest.mark.parametrize("address", [
+    "tcp://head:8786", " tcp://head:8786 ", "tcp://127.0.0.1:1", "tcp://10.0.0.9:65535", "tls://head.example.org:8786",
+    "ws://head-node:8786", "wss://head_node.local:443", "tcp://[::1]:8786", "tcp://[fe80::1%eth0]:8786",
+])
+def test_a_scheduler_address_is_accepted(address):
+    assert check_address(address) == address.strip()
+    assert DaskExecutor(address).address == address.strip()
+
+
+@pytest.mark.parametrize("address, reason", [
+    ("not an address", "no SCHEME://"), ("head:8786", "did you mean tcp://head:8786"),
+    ("foo://127.0.0.1:8786", "unknown scheme 'foo://'"), ("inproc://10.0.0.1/1/1", "unknown scheme 'inproc://'"),
+    ("ucx://head:8786", "unknown scheme 'ucx://'"), ("tcp://host:notaport", "the port 'notaport' is not an integer"),
+    ("tcp://host:+80", "the port '+80' is not an integer"), ("tcp://host:8786/", "the port '8786/' is not an integer"),
+    ("tcp://host", "no :PORT"), ("tcp://:8786", "no host"), ("tcp://host:99999", "the port 99999 is not from 1 to 65535"),
+    ("tcp://host:0", "the port 0 is not from 1 to 65535"), ("tcp://a b:8786", "the host 'a b' is not a host name"),
+    ("tcp://[::1", "ipv6 needs brackets"), ("", "must be a Dask scheduler address"), (None, "must be a Dask scheduler address"),
+])
+def test_a_malformed_address_is_refused_before_connecting(address, reason):
+    with pytest.raises(ClusterError, match=re.escape(reason)) as info:
+        check_address(address)
+    assert "allowed: SCHEME://HOST:PORT with SCHEME one of tcp, tls, ws, wss" in str(info.value)
+    with pytest.raises(ClusterError, match=re.escape(reason)):
+        make_executor(cluster=address) if address is not None else DaskExecutor(address)
+
+
+def test_a_failed_client_start_does_not_hang_at_exit():
+    """Dask's own Client, failing with a TypeError (tls:// without certificates), waits 60 s in
+    __del__ at exit and prints "Exception ignored"; client_class() closes itself at once."""
+    code = (
+        "from dqadmittance.experiments.distributed import client_class\n"
+        f"try:\n    client_class()('tls://127.0.0.1:{_free_port()}', timeout=2, set_as_default=False)\n"
+        "except TypeError as err:\n    print('refused:', err)\n"
+    )
+    t0 = time.monotonic()
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    wall = time.monotonic() - t0
+    assert proc.returncode == 0 and "refused: TLS expects" in proc.stdout, proc.stderr
+    assert "Exception ignored" not in proc.stderr and "Traceback" not in proc.stderr, proc.stderr
+    assert wall < 10.0, wall
 
 
 def test_make_executor_and_the_cluster_option():
     ex = make_executor(cluster="tcp://head:8786")
     assert isinstance(ex, DaskExecutor) and ex.address == "tcp://head:8786"
+    assert ex.connect_timeout == DEFAULT_CONNECT_TIMEOUT == 5.0
+    assert make_executor(cluster="tcp://head:8786", connect_timeout=2).connect_timeout == 2.0
+    assert DaskExecutor("tcp://head:8786", connect_timeout=3600).connect_timeout == 3600.0
     assert isinstance(make_executor(1), SerialExecutor) and isinstance(make_executor(2), LocalPoolExecutor)
     with pytest.raises(DQAdmittanceError, match="exclude each other"):
         make_executor(2, cluster="tcp://head:8786")
-    for bad in ({"address": ""}, {"address": "x", "allowed_failures": -1}, {"address": "x", "in_flight_per_thread": 0},
-                {"address": "x", "worker_timeout": 0}, {"address": "x", "allowed_failures": "3"},
-                {"address": "x", "in_flight_per_thread": 1.5}, {"address": "x", "connect_timeout": True}):
+    with pytest.raises(DQAdmittanceError, match="--cluster-timeout applies to --cluster"):
+        make_executor(2, connect_timeout=5)
+    ok = "tcp://head:8786"
+    for bad in ({"address": ""}, {"address": ok, "allowed_failures": -1}, {"address": ok, "in_flight_per_thread": 0},
+                {"address": ok, "worker_timeout": 0}, {"address": ok, "allowed_failures": "3"},
+                {"address": ok, "in_flight_per_thread": 1.5}, {"address": ok, "connect_timeout": True},
+                {"address": ok, "connect_timeout": 0}, {"address": ok, "connect_timeout": -1},
+                {"address": ok, "connect_timeout": float("nan")}, {"address": ok, "connect_timeout": float("inf")},
+                {"address": ok, "connect_timeout": "5"}, {"address": ok, "connect_timeout": 3600.5}):
         with pytest.raises(ClusterError):
             DaskExecutor(**bad)
     from dqadmittance.cli import build_parser
 
-    for cmd in ("campaign", "wrench", "reproduce"):
-        args = build_parser().parse_args([cmd, "--cluster", "tcp://head:8786"])
-        assert args.cluster == "tcp://head:8786"
+    for cmd in ("campaign", "wrench", "reproduce", "contact"):
+        args = build_parser().parse_args([cmd, "--cluster", "tcp://head:8786", "--cluster-timeout", "2.5"])
+        assert args.cluster == "tcp://head:8786" and args.cluster_timeout == 2.5
+        assert build_parser().parse_args([cmd]).cluster_timeout is None  # default: DEFAULT_CONNECT_TIMEOUT

@@ -28,6 +28,32 @@ def _jobs(text: str) -> int:
     return value
 
 
+def _cluster_timeout(text: str) -> float:
+    """``--cluster-timeout``: seconds above 0, at most MAX_CONNECT_TIMEOUT (argparse reports anything else)."""
+    from .distributed import MAX_CONNECT_TIMEOUT
+
+    expected = f"expected a positive number of seconds, at most {MAX_CONNECT_TIMEOUT:g}, got {text!r}"
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(expected) from None
+    if not 0 < value <= MAX_CONNECT_TIMEOUT:  # (NaN fails too)
+        raise argparse.ArgumentTypeError(expected)
+    return value
+
+
+def _executor(args: argparse.Namespace):
+    """The executor of ``--jobs`` / ``--cluster`` / ``--cluster-timeout``, made before any work:
+    a malformed cluster address is refused at once, and an unreachable scheduler after the
+    connect timeout, before the configuration is loaded or the results folder touched."""
+    from .executors import make_executor
+
+    executor = make_executor(args.jobs, args.cluster, connect_timeout=args.cluster_timeout)
+    if args.cluster is not None:
+        executor.check_reachable()
+    return executor
+
+
 def add_robot_options(p: argparse.ArgumentParser) -> None:
     """``--robot NAME|PATH.urdf`` and ``--effector FRAME`` (the configuration's ``robot`` and
     ``robot_effector``)."""
@@ -66,6 +92,8 @@ def _add_config_options(p: argparse.ArgumentParser, *, trials: bool, duration: s
 
 
 def _add_run_options(p: argparse.ArgumentParser, default_out: str) -> None:
+    from .distributed import DEFAULT_CONNECT_TIMEOUT, MAX_CONNECT_TIMEOUT  # (Dask is imported only to connect)
+
     p.add_argument(
         "--out", metavar="DIR",
         help=f"results directory (default {default_out}; with --quick results/quick/...); an existing one is resumed",
@@ -74,8 +102,12 @@ def _add_run_options(p: argparse.ArgumentParser, default_out: str) -> None:
     p.add_argument("--jobs", "-j", type=_jobs, metavar="J", help=f"parallel trials, 1 to {MAX_JOBS} (default: every usable core; 1 = in this process)")
     p.add_argument(
         "--cluster", metavar="ADDRESS",
-        help="run the trials on a Dask cluster, e.g. tcp://HOST:8786 (--out must be on a filesystem every worker "
-        "mounts under the same path; see docs/DISTRIBUTED.md)",
+        help="run the trials on a Dask cluster: SCHEME://HOST:PORT with SCHEME tcp, tls, ws or wss, e.g. "
+        "tcp://HOST:8786 (--out must be on a filesystem every worker mounts under the same path; see docs/DISTRIBUTED.md)",
+    )
+    p.add_argument(
+        "--cluster-timeout", type=_cluster_timeout, metavar="S",
+        help=f"with --cluster: seconds to reach the scheduler before giving up (default {DEFAULT_CONNECT_TIMEOUT:g}, at most {MAX_CONNECT_TIMEOUT:g})",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--quiet", dest="no_progress", action="store_true", help=argparse.SUPPRESS)  # simulate's older name
@@ -147,16 +179,12 @@ def _print_summary(name: str, summary) -> None:
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from .pipeline import reproduce
 
+    executor = _executor(args) if args.cluster is not None or args.cluster_timeout is not None else None
     cfg = _config_from_args(args, "campaign.duration")
     out = _out(args)
     print(f"reproducing Section 5 into {out.resolve()} "
           f"({len(cfg.wrench.controllers)} wrench trials, "
           f"{len(cfg.campaign.q0) * cfg.campaign.trials_per_start * len(cfg.campaign.controllers)} campaign trials)")
-    executor = None
-    if args.cluster:
-        from .executors import make_executor
-
-        executor = make_executor(args.jobs, args.cluster)
     with _resume_hint(out):
         result = reproduce(cfg, out, jobs=args.jobs, executor=executor, progress=not args.no_progress)
     for name, summary in result.summaries.items():
@@ -171,13 +199,12 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 def _cmd_experiment(args: argparse.Namespace, which: str) -> int:
     from .campaign import run_campaign
-    from .executors import make_executor
     from .pipeline import check_plant_for_wrench
     from .wrench import run_wrench
 
+    executor = _executor(args)
     cfg = _config_from_args(args, f"{which}.duration")
     out = _out(args)
-    executor = make_executor(args.jobs, args.cluster)
     with _resume_hint(out):
         if which == "wrench":
             check_plant_for_wrench(cfg)
@@ -192,12 +219,11 @@ def _cmd_experiment(args: argparse.Namespace, which: str) -> int:
 def _cmd_contact(args: argparse.Namespace) -> int:
     from ..analysis.contact import write_contact_report
     from .contact import check_plant_for_contact, run_contact
-    from .executors import make_executor
 
+    executor = _executor(args)
     cfg = _config_from_args(args, "contact.duration")
     check_plant_for_contact(cfg)
     out = _out(args)
-    executor = make_executor(args.jobs, args.cluster)
     with _resume_hint(out):
         store, summary = run_contact(cfg, out, executor=executor, progress=not args.no_progress)
     _print_summary("contact", summary)

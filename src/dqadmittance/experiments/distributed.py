@@ -6,6 +6,13 @@ SLURM/PBS) and runs the same picklable job function the local pool runs
 (:func:`~dqadmittance.experiments.campaign.execute_trial` with a ``_Job``).  See
 ``docs/DISTRIBUTED.md`` for the commands.
 
+The address is checked when the executor is made (:func:`check_address`, with Dask's own
+parser: ``tcp``, ``tls``, ``ws`` or ``wss``, a host, a port 1-65535), so a malformed one is
+refused before anything connects.  Connecting first probes the scheduler with
+``distributed.comm.connect`` for at most ``connect_timeout`` seconds (default
+:data:`DEFAULT_CONNECT_TIMEOUT`), so a refused port, an unknown host or a silent endpoint ends
+in a :class:`ClusterError` after that long; only then is the ``Client`` made.
+
 Contract (the one of :class:`~dqadmittance.experiments.executors.Executor`):
 
 * at most ``in_flight_per_thread`` (default 2) × the cluster's worker threads jobs are
@@ -35,9 +42,12 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
 import hashlib
 import os
+import re
 import sys
+import threading
 import time
 import uuid
 from pathlib import Path
@@ -52,7 +62,20 @@ _END = object()
 
 #: workers that may die while running one job before it ends as an error (Dask's default too)
 DEFAULT_ALLOWED_FAILURES = 3
+#: seconds to reach the scheduler before giving up (``--cluster-timeout``), and the most allowed
+DEFAULT_CONNECT_TIMEOUT = 5.0
+MAX_CONNECT_TIMEOUT = 3600.0
+#: the address schemes of a scheduler on another machine (Dask's network transports; its
+#: ``inproc`` only reaches a scheduler in this process, and its ``ucx`` needs distributed-ucxx)
+SCHEMES = ("tcp", "tls", "ws", "wss")
 _PROBE_PREFIX = ".cluster-probe-"
+_ALLOWED = (
+    "allowed: SCHEME://HOST:PORT with SCHEME one of tcp, tls, ws, wss, HOST a host name or IP address "
+    "(IPv6 in brackets) and PORT an integer from 1 to 65535, e.g. tcp://head-node:8786"
+)
+_HOST_NAME = re.compile(r"[A-Za-z0-9_]([A-Za-z0-9_.-]*[A-Za-z0-9_.])?")
+_IPV6 = re.compile(r"[0-9A-Fa-f:.]+(%[A-Za-z0-9_.-]+)?")
+_CLOSE_TIMEOUT = 2.0  # closing a client whose start failed (its loop thread still runs: quick)
 
 
 class ClusterError(DQAdmittanceError, RuntimeError):
@@ -69,6 +92,173 @@ def _store_help(root: str) -> str:
         "filesystem that every worker mounts under the same path (e.g. NFS: --out /shared/results); "
         "see docs/DISTRIBUTED.md"
     )
+
+
+# --------------------------------------------------------------------------------------------
+# the address, the timeout and the connection
+
+
+def _distributed():
+    try:
+        import distributed
+    except ImportError as err:  # pragma: no cover - an optional extra
+        raise ClusterError("--cluster needs Dask distributed: pip install 'dqadmittance[cluster]'") from err
+    return distributed
+
+
+def check_address(address: Any) -> str:
+    """``address`` (stripped of surrounding blanks) if it is a scheduler address this executor
+    can connect to, else :class:`ClusterError` saying what is allowed; nothing is connected.
+
+    Split by Dask's own parser (``distributed.comm.parse_address`` and the transport's
+    ``get_address_host_port``); the scheme must be one of :data:`SCHEMES` and a transport Dask
+    has, the host non-empty (a name or an IP address), the port an integer from 1 to 65535.
+    """
+    if not isinstance(address, str) or not address.strip():
+        raise ClusterError(f"cluster address must be a Dask scheduler address, got {address!r}; {_ALLOWED}")
+    text = address.strip()
+
+    def bad(reason: str) -> ClusterError:
+        return ClusterError(f"cluster address {text!r} is not a Dask scheduler address ({reason}); {_ALLOWED}")
+
+    _distributed()
+    from distributed.comm import parse_address, registry
+
+    try:
+        scheme, loc = parse_address(text, strict=True)
+    except ValueError:
+        hint = f"; did you mean tcp://{text}?" if re.fullmatch(r"[A-Za-z0-9_.-]+:[0-9]+", text) else ""
+        raise bad(f"no SCHEME:// in front{hint}") from None
+    if scheme not in SCHEMES or scheme not in registry.backends:
+        raise bad(f"unknown scheme {scheme + '://'!r}")
+    try:
+        host, port = registry.backends[scheme].get_address_host_port(loc)
+    except ValueError as err:
+        if str(err).startswith("missing port"):
+            raise bad("no :PORT") from None
+        if not str(err).startswith("invalid literal for int()"):
+            raise bad(str(err)) from None
+        port = None
+    port_text = loc.rpartition(":")[2]
+    if port is None or not (port_text.isascii() and port_text.isdigit()):
+        raise bad(f"the port {port_text!r} is not an integer")
+    if not 1 <= port <= 65535:
+        raise bad(f"the port {port} is not from 1 to 65535")
+    if not host:
+        raise bad("no host")
+    if not (_IPV6 if loc.startswith("[") else _HOST_NAME).fullmatch(host):
+        raise bad(f"the host {host!r} is not a host name or IP address")
+    return text
+
+
+def check_timeout(value: Any, name: str = "connect_timeout") -> float:
+    """``value`` as a float if it is a number of seconds above 0 and at most
+    :data:`MAX_CONNECT_TIMEOUT`, else :class:`ClusterError`."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 < value <= MAX_CONNECT_TIMEOUT:
+        raise ClusterError(f"{name} must be a number of seconds above 0 and at most {MAX_CONNECT_TIMEOUT:g}, got {value!r}")
+    return float(value)
+
+
+def _security(address: str):
+    """The client's TLS settings, found as ``Client`` finds them: the configured
+    ``distributed.client.security-loader``, else the ``distributed.comm.tls`` configuration."""
+    import dask
+    from distributed.security import Security
+    from distributed.utils import import_term
+
+    loader = dask.config.get("distributed.client.security-loader", None)
+    security = import_term(loader)({"address": address}) if loader else None
+    return security or Security()
+
+
+def _reason(err: BaseException) -> str:
+    """The most telling error of ``err``'s chain (Dask wraps a refused connection or an unknown
+    host into "Timed out trying to connect")."""
+    chain, seen = [], set()
+    while err is not None and id(err) not in seen:
+        seen.add(id(err))
+        chain.append(err)
+        err = err.__cause__ or err.__context__
+    for e in reversed(chain):
+        if isinstance(e, OSError) and not isinstance(e, TimeoutError) and type(e).__module__ in ("builtins", "socket"):
+            return f"{type(e).__name__}: {e}"
+    return "no answer"
+
+
+def probe_scheduler(address: str, timeout: float, security=None) -> None:
+    """Connect to ``address`` with ``distributed.comm.connect`` (its handshake included) and
+    close again, within ``timeout`` seconds in all, else :class:`ClusterError`.
+
+    Runs in a thread of its own (its own event loop, also when the caller's thread has one).
+    """
+    import asyncio
+
+    from distributed.comm import connect
+
+    args = (security if security is not None else _security(address)).get_connection_args("client")
+    outcome: dict[str, BaseException | None] = {}
+    done = threading.Event()
+
+    async def connect_and_close() -> None:
+        comm = await connect(address, timeout=timeout, **args)
+        await comm.close()
+
+    async def attempt() -> None:  # the outcome is handed over before asyncio.run cleans up
+        try:  # (a little over connect's own timeout, so that its error says why: refused, ...)
+            await asyncio.wait_for(connect_and_close(), timeout + 0.5)
+            outcome["error"] = None
+        except BaseException as err:  # noqa: BLE001 - handed to the caller's thread
+            outcome["error"] = err
+        finally:
+            done.set()
+
+    def target() -> None:
+        with contextlib.suppress(BaseException):
+            asyncio.run(attempt())
+
+    threading.Thread(target=target, name="dqadmittance-probe-scheduler", daemon=True).start()
+    done.wait(timeout + 1.5)
+    err = outcome.get("error", TimeoutError())
+    if err is None:
+        return
+    if isinstance(err, (OSError, TimeoutError)):
+        raise ClusterError(
+            f"cannot reach the Dask scheduler at {address!r} within {timeout:g} s ({_reason(err)}); "
+            f"check the address and that `dask scheduler` runs there, or allow longer (--cluster-timeout)"
+        ) from None
+    if address.startswith(("tls://", "wss://")) and isinstance(err, TypeError):
+        raise ClusterError(
+            f"cannot connect to the Dask scheduler at {address!r}: {address.split(':')[0]}:// needs the client's TLS "
+            "certificate in the Dask configuration (distributed.comm.tls.ca-file, distributed.comm.tls.client.cert "
+            f"and .key; see Dask's security documentation): {err}"
+        ) from None
+    raise ClusterError(f"cannot connect to the Dask scheduler at {address!r}: {type(err).__name__}: {err}") from None
+
+
+@functools.lru_cache(maxsize=None)
+def client_class():
+    """``distributed.Client`` that closes itself when its start fails.
+
+    A ``Client`` whose connection fails with anything but ``OSError`` (a ``ValueError`` for a
+    bad address, a ``TypeError`` for TLS without certificates, ...) is left half started
+    ("connecting", its event loop thread running) and is kept alive by the exception; at exit
+    its ``__del__`` then waits twice the connect timeout for a loop that is gone (60 s by
+    default) and prints "Exception ignored ... TimeoutError".  This one is closed at once, on
+    its loop that still runs, and marked closed, so ``__del__`` has nothing left to do.
+    """
+    from distributed import Client
+
+    class _Client(Client):
+        def start(self, **kwargs):
+            try:
+                super().start(**kwargs)
+            except BaseException:
+                with contextlib.suppress(BaseException):
+                    self.close(timeout=_CLOSE_TIMEOUT)
+                self.status = "closed"
+                raise
+
+    return _Client
 
 
 # --------------------------------------------------------------------------------------------
@@ -199,7 +389,9 @@ class DaskExecutor:
             error record; set on the scheduler when connecting (``None``: leave the
             scheduler's ``distributed.scheduler.allowed-failures`` as it is).
         in_flight_per_thread: jobs submitted at a time per worker thread (>= 1).
-        connect_timeout: seconds to reach the scheduler.
+        connect_timeout: seconds to reach the scheduler (above 0, at most
+            :data:`MAX_CONNECT_TIMEOUT`; default :data:`DEFAULT_CONNECT_TIMEOUT`): a refused port, an unknown host or an endpoint that
+            does not answer as a scheduler is a :class:`ClusterError` after that long.
         worker_timeout: seconds to wait for a first worker, and the longest the cluster may
             have no worker at all while jobs are pending before :class:`ClusterError`.
         on_lost: ``on_lost(item, KilledWorker) -> result`` for a job whose workers kept dying
@@ -214,25 +406,22 @@ class DaskExecutor:
         *,
         allowed_failures: int | None = DEFAULT_ALLOWED_FAILURES,
         in_flight_per_thread: int = 2,
-        connect_timeout: float = 30.0,
+        connect_timeout: float = DEFAULT_CONNECT_TIMEOUT,
         worker_timeout: float = 120.0,
         on_lost: Callable[[Any, BaseException], Any] | None = None,
         check_software: bool = True,
         verbose: bool = True,
     ):
-        if not isinstance(address, str) or not address.strip():
-            raise ClusterError(f"cluster address must be a scheduler address such as tcp://HOST:8786, got {address!r}")
-        self.address = address.strip()
+        self.address = check_address(address)
         if allowed_failures is not None and not _is_int(allowed_failures, 0):
             raise ClusterError(f"allowed_failures must be an integer >= 0, got {allowed_failures!r}")
         self.allowed_failures = None if allowed_failures is None else int(allowed_failures)
         if not _is_int(in_flight_per_thread, 1):
             raise ClusterError(f"in_flight_per_thread must be an integer >= 1, got {in_flight_per_thread!r}")
         self.in_flight_per_thread = int(in_flight_per_thread)
-        for name, value in (("connect_timeout", connect_timeout), ("worker_timeout", worker_timeout)):
-            if isinstance(value, bool) or not (isinstance(value, (int, float)) and value > 0):
-                raise ClusterError(f"{name} must be a positive number of seconds, got {value!r}")
-        self.connect_timeout = float(connect_timeout)
+        self.connect_timeout = check_timeout(connect_timeout, "connect_timeout")
+        if isinstance(worker_timeout, bool) or not (isinstance(worker_timeout, (int, float)) and worker_timeout > 0):
+            raise ClusterError(f"worker_timeout must be a positive number of seconds, got {worker_timeout!r}")
         self.worker_timeout = float(worker_timeout)
         self.on_lost = lost_trial_record if on_lost is None else on_lost
         self.check_software = bool(check_software)
@@ -243,15 +432,27 @@ class DaskExecutor:
         return f"DaskExecutor({self.address!r}, threads={self.jobs})"
 
     # -- connection and checks ---------------------------------------------------------------
+    def check_reachable(self) -> None:
+        """Connect to the scheduler and close again, within ``connect_timeout`` seconds, else
+        :class:`ClusterError` (the command line calls it before any other work)."""
+        _distributed()
+        probe_scheduler(self.address, self.connect_timeout, _security(self.address))
+
     def _connect(self):
+        """Probe the scheduler (at most ``connect_timeout`` s), then make the client.  The
+        client's own timeout (its later connections, e.g. to the workers) stays at least Dask's
+        ``distributed.comm.timeouts.connect``, so a short probe does not make it fragile."""
+        _distributed()
+        import dask
+        from dask.utils import parse_timedelta
+
+        security = _security(self.address)
+        probe_scheduler(self.address, self.connect_timeout, security)
+        timeout = max(self.connect_timeout, parse_timedelta(dask.config.get("distributed.comm.timeouts.connect"), "s") or 0)
         try:
-            from distributed import Client
-        except ImportError as err:  # pragma: no cover - an optional extra
-            raise ClusterError("--cluster needs Dask distributed: pip install 'dqadmittance[cluster]'") from err
-        try:
-            return Client(self.address, timeout=self.connect_timeout, set_as_default=False)
-        except (OSError, TimeoutError, ValueError) as err:
-            raise ClusterError(f"cannot reach the Dask scheduler at {self.address!r}: {type(err).__name__}: {err}") from err
+            return client_class()(self.address, timeout=timeout, security=security, set_as_default=False)
+        except Exception as err:  # the scheduler went away since the probe, or refused this client
+            raise ClusterError(f"cannot connect to the Dask scheduler at {self.address!r}: {type(err).__name__}: {err}") from None
 
     def _threads(self, client) -> int:
         return sum(client.nthreads().values())
@@ -405,9 +606,16 @@ class DaskExecutor:
 
 __all__ = [
     "DEFAULT_ALLOWED_FAILURES",
+    "DEFAULT_CONNECT_TIMEOUT",
+    "MAX_CONNECT_TIMEOUT",
+    "SCHEMES",
     "ClusterError",
     "DaskExecutor",
     "StoreNotVisibleError",
+    "check_address",
+    "check_timeout",
+    "client_class",
+    "probe_scheduler",
     "lost_trial_record",
     "run_checked",
     "software_fingerprint",

@@ -250,15 +250,19 @@ def _stop_pool(pool: ProcessPoolExecutor) -> None:
         proc.join(timeout=5)
 
 
-def make_executor(jobs: int | None = None, cluster: str | None = None) -> Executor:
-    """``cluster`` (a Dask scheduler address) → :class:`~.distributed.DaskExecutor`;
-    else ``jobs == 1`` → :class:`SerialExecutor`, otherwise a :class:`LocalPoolExecutor`."""
+def make_executor(jobs: int | None = None, cluster: str | None = None, *, connect_timeout: float | None = None) -> Executor:
+    """``cluster`` (a Dask scheduler address) → :class:`~.distributed.DaskExecutor` (its address
+    checked now; ``connect_timeout``: seconds to reach the scheduler, default
+    :data:`~.distributed.DEFAULT_CONNECT_TIMEOUT`); else ``jobs == 1`` → :class:`SerialExecutor`,
+    otherwise a :class:`LocalPoolExecutor`."""
     if cluster is not None:
         if jobs is not None:
             raise DQAdmittanceError("--jobs and --cluster exclude each other: the cluster's workers set the parallelism")
-        from .distributed import DaskExecutor
+        from .distributed import DEFAULT_CONNECT_TIMEOUT, DaskExecutor
 
-        return DaskExecutor(cluster)
+        return DaskExecutor(cluster, connect_timeout=DEFAULT_CONNECT_TIMEOUT if connect_timeout is None else connect_timeout)
+    if connect_timeout is not None:
+        raise DQAdmittanceError("--cluster-timeout applies to --cluster (the time to reach its scheduler)")
     if jobs is not None and int(jobs) < 1:
         raise DQAdmittanceError(f"--jobs must be >= 1, got {jobs}")
     if jobs == 1:
