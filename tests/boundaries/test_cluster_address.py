@@ -25,9 +25,12 @@ from pathlib import Path
 
 import pytest
 
-MALFORMED_S = 5.0  # python start-up, imports (Dask's too) and the check
+# These bounds tell "refused at once" from the old hangs (61 s malformed, 31 s unreachable), not
+# a speed target: measured 1.1-2.4 s malformed and timeout + 2 s unreachable on 2 idle cores; the
+# margins leave room for a loaded machine (python start-up and Dask's imports take seconds there).
+MALFORMED_S = 20.0  # python start-up, imports (Dask's too) and the check; no connection attempted
 TIMEOUT_S = 2.0  # --cluster-timeout of the unreachable cases
-SLACK_S = 3.0  # start-up and exit around the connect timeout
+SLACK_S = 12.0  # start-up and exit around the connect timeout (the old default alone was 30 s)
 HUNG_S = 30.0  # a run still going after this long is a hang (the old code took 61 s)
 ALLOWED = "allowed: SCHEME://HOST:PORT with SCHEME one of tcp, tls, ws, wss"
 
