@@ -151,3 +151,38 @@ def test_added_metrics_fall_back_to_the_safety_summary_and_nan_without_condition
     assert math.isnan(short["max_u_late"]) and math.isnan(short["total_u_late"]) and short["overspeed_steps"] == 2
     with pytest.raises(InvalidInputError):
         added_metrics(log, transient=float("nan"))
+
+
+def test_long_horizon_error_after_20_s_and_in_the_last_10_s():
+    from dqadmittance.analysis.metrics import (
+        ADDED_METRICS, LONG_HORIZON_METRICS, added_metrics, campaign_metrics, long_horizon_metrics)
+
+    assert set(LONG_HORIZON_METRICS) <= set(ADDED_METRICS)
+    t = np.linspace(0.0, 30.0, 6001)  # Ts = 5 ms
+    d = np.where(t <= 20.0, 1.0, 0.1) + 0.01 * t  # a transient level, then a small one rising with t
+    log = {"t": t, "d": d, "tau_cmd": np.ones((t.size, 2))}
+    m = long_horizon_metrics(log)
+    assert set(m) == set(LONG_HORIZON_METRICS)
+    late = t > 20.0  # samples 20.005 ... 30: d = 0.1 + 0.01 t
+    ta, tb = t[late][0], t[-1]
+    f = lambda x: ((0.1 + 0.01 * x) ** 3) / (3 * 0.01)  # noqa: E731 - antiderivative of d²
+    assert m["total_d_after_20s"] == pytest.approx(math.sqrt(f(tb) - f(ta)), rel=1e-6)
+    assert m["mean_d_after_20s"] == pytest.approx(0.1 + 0.01 * (ta + tb) / 2, rel=1e-9)  # linear: exact
+    # the last 10 s are 20 ... 30 s, the sample at 20 s (d = 1.2) included: max d is that sample
+    assert m["max_d_last_10s"] == pytest.approx(1.2)
+    assert m["mean_d_last_10s"] > m["mean_d_after_20s"]  # the one-step jump at 20 s weighs in
+    assert m["mean_d_last_10s"] == pytest.approx(0.1 + 0.01 * 25.0, abs=1.0 * 0.005 / 10 + 1e-9)
+    # the whole-trial metrics are the transient's; the added ones say what remains
+    whole = campaign_metrics(log)
+    # mean over 0 ... 30 s: (∫₀²⁰ (1 + 0.01 t) dt + ∫₂₀³⁰ (0.1 + 0.01 t) dt) / 30 = (22 + 3.5) / 30
+    assert whole["mean_d"] == pytest.approx(25.5 / 30, abs=1e-3) and whole["mean_d_after_20s"] == pytest.approx(0.35, abs=1e-4)
+    assert whole["total_d_last_10s"] == m["total_d_last_10s"]
+    # too short for a window: NaN, the rest computed
+    short = {"t": t[t <= 8.0], "d": d[t <= 8.0], "tau_cmd": np.ones((int(np.sum(t <= 8.0)), 2))}
+    ms = added_metrics(short)
+    assert all(math.isnan(ms[k]) for k in LONG_HORIZON_METRICS) and ms["max_u_late"] == pytest.approx(math.sqrt(2))
+    mid = {k: v[t <= 15.0] for k, v in log.items()}  # 15 s: no "after 20 s", a last 10 s (5 ... 15 s)
+    mm = long_horizon_metrics(mid)
+    assert math.isnan(mm["total_d_after_20s"]) and mm["max_d_last_10s"] == pytest.approx(1.0 + 0.01 * 15.0)
+    with pytest.raises(InvalidInputError, match="non-finite"):
+        long_horizon_metrics({"t": t, "d": np.where(t > 25, np.nan, d)})

@@ -4,6 +4,7 @@ the metrics are those of the full-rate float64 log, old logs still load, damage 
 from __future__ import annotations
 
 import json
+import math
 import zipfile
 
 import numpy as np
@@ -152,7 +153,11 @@ def test_metrics_refuse_a_decimated_log_and_agree_on_a_float64_one(tmp_path):
         with pytest.raises(InvalidInputError, match="every 10-th control step"):
             fn(compact)
     full = TrialLog.load(log.save(tmp_path / "f.npz"))
-    assert campaign_metrics(full) == campaign_metrics(log)
+    a, b = campaign_metrics(full), campaign_metrics(log)
+    assert a.keys() == b.keys()
+    for k in a:  # equal, or both NaN (a window the synthetic log is too short for)
+        assert a[k] == b[k] or (math.isnan(a[k]) and math.isnan(b[k])), k
+    assert sum(math.isnan(v) for v in a.values()) <= 5  # at most the long-horizon windows
 
 
 def test_gravity_share_refuses_a_decimated_log(tmp_path):
@@ -192,7 +197,8 @@ def test_the_store_keeps_compact_logs_with_the_metrics_of_the_full_rate_log(tmp_
     for r in reqs:
         rec = store.record(r.id)
         full = SyntheticTrial()(r)
-        assert rec["metrics"] == {k: float(v) for k, v in campaign_metrics(full).items()}  # exactly the full-rate values
+        # exactly the full-rate values (a NaN, a window this 2 s log is too short for, is stored as null)
+        assert rec["metrics"] == {k: None if math.isnan(v) else float(v) for k, v in campaign_metrics(full).items()}
         assert rec["derived"]["gravity_share"] == analysis_derived(r, full)["gravity_share"]
         assert rec["log_format"] == {"precision": "float32", "every": 10, "compress": True}
         stored = store.load_log(r.id)

@@ -25,7 +25,14 @@ Added metrics (a reviewer's request; NOT in the paper's tables), :func:`added_me
   (``meta["events"]``; older logs: ``meta["saturated_steps"]`` and ``meta["safety"]``);
 * ``cond_frac_improved``, ``cond_ratio_median`` (TAC only, else NaN): the fraction of logged
   steps with ``cond(M + D̄) < cond(M)`` and the median over steps of ``cond(M + D̄) / cond(M)``
-  (log arrays ``diag_cond_MD``, ``diag_cond_M``).
+  (log arrays ``diag_cond_MD``, ``diag_cond_M``);
+* long-horizon error (the whole-trial ``total_d`` / ``mean_d`` are dominated by the first
+  seconds: on the default 75 s campaign 96-98 % of TPID's and TAC's ∫d² falls in the first
+  20 s): ``total_d_after_20s``, ``mean_d_after_20s`` — ``sqrt(∫ d² dt)`` and the time mean of
+  ``d`` over the samples with ``t − t_0 > 20 s`` (:data:`LONG_HORIZON_S`; NaN for a trial
+  not longer than that) — and ``total_d_last_10s``, ``mean_d_last_10s``, ``max_d_last_10s``
+  over the samples with ``t ≥ t_end − 10 s`` (:data:`FINAL_WINDOW_S`; NaN for a trial shorter
+  than the window).  Same integration rule as the paper's metrics.
 """
 
 from __future__ import annotations
@@ -53,7 +60,11 @@ __all__ = [
     "trial_metrics",
     "metrics_frame",
     "ADDED_METRICS",
+    "FINAL_WINDOW_S",
+    "LONG_HORIZON_METRICS",
+    "LONG_HORIZON_S",
     "TRANSIENT_S",
+    "long_horizon_metrics",
     "added_metrics",
     "campaign_metrics",
 ]
@@ -81,9 +92,20 @@ ADDED_METRICS: tuple[str, ...] = (
     "joint_limit_steps",
     "cond_frac_improved",
     "cond_ratio_median",
+    "total_d_after_20s",
+    "mean_d_after_20s",
+    "total_d_last_10s",
+    "mean_d_last_10s",
+    "max_d_last_10s",
 )
 #: Length of the start-up transient left out of ``max_u_late`` / ``total_u_late`` (s).
 TRANSIENT_S: float = 1.0
+#: The long-horizon error metrics (part of :data:`ADDED_METRICS`; module docstring).
+LONG_HORIZON_METRICS: tuple[str, ...] = ADDED_METRICS[-5:]
+#: ``*_after_20s``: the error over the samples with ``t − t_0 >`` this (s).
+LONG_HORIZON_S: float = 20.0
+#: ``*_last_10s``: the error over the samples with ``t ≥ t_end −`` this (s).
+FINAL_WINDOW_S: float = 10.0
 
 METRIC_LABELS.update(
     {
@@ -94,6 +116,11 @@ METRIC_LABELS.update(
         "joint_limit_steps": "joint-limit steps",
         "cond_frac_improved": "frac. cond(M+D̄) < cond(M)",
         "cond_ratio_median": "median cond(M+D̄)/cond(M)",
+        "total_d_after_20s": "∫d, t > 20 s",
+        "mean_d_after_20s": "μ(d), t > 20 s",
+        "total_d_last_10s": "∫d, last 10 s",
+        "mean_d_last_10s": "μ(d), last 10 s",
+        "max_d_last_10s": "max(d), last 10 s",
     }
 )
 
@@ -113,6 +140,11 @@ METRIC_UNITS: dict[str, str] = {
     "joint_limit_steps": "steps",
     "cond_frac_improved": "–",
     "cond_ratio_median": "–",
+    "total_d_after_20s": "√s",
+    "mean_d_after_20s": "–",
+    "total_d_last_10s": "√s",
+    "mean_d_last_10s": "–",
+    "max_d_last_10s": "–",
 }
 
 
@@ -275,7 +307,8 @@ def added_metrics(log: Any, *, transient: float = TRANSIENT_S) -> dict[str, floa
 
     Returns:
         ``{name: value}``; NaN where the log lacks the data (an event count missing from the
-        meta, or the conditioning arrays of a controller other than TAC).
+        meta, or the conditioning arrays of a controller other than TAC) or the trial is too
+        short for a window (:func:`long_horizon_metrics`).
 
     Raises:
         InvalidInputError: bad arrays (as :func:`trial_metrics`), ``transient`` not finite and
@@ -320,7 +353,50 @@ def added_metrics(log: Any, *, transient: float = TRANSIENT_S) -> dict[str, floa
             raise InvalidInputError("condition numbers must be finite and > 0")
         out["cond_frac_improved"] = float(np.mean(cmd < cm))
         out["cond_ratio_median"] = float(np.median(cmd / cm))
+    if has_array(log, "d"):
+        out.update(long_horizon_metrics(log))
+    else:  # a log without the error signal: no long-horizon error
+        out.update({k: nan for k in LONG_HORIZON_METRICS})
     return out
+
+
+def _window_error(t: np.ndarray, d: np.ndarray) -> tuple[float, float, float]:
+    """``(sqrt(∫ d² dt), time mean of d, max d)`` over the samples given (NaN with < 2)."""
+    nan = float("nan")
+    if t.size < 2:
+        return nan, nan, nan
+    return float(np.sqrt(trapezoid(d * d, t))), float(trapezoid(d, t) / (t[-1] - t[0])), float(np.max(d))
+
+
+def long_horizon_metrics(
+    log: Any, *, after: float = LONG_HORIZON_S, window: float = FINAL_WINDOW_S
+) -> dict[str, float]:
+    """The long-horizon error of one trial (:data:`LONG_HORIZON_METRICS`; module docstring):
+    ``total_d_after_20s``, ``mean_d_after_20s`` over ``t − t_0 > after``; ``total_d_last_10s``,
+    ``mean_d_last_10s``, ``max_d_last_10s`` over ``t ≥ t_end − window``.  NaN where the trial
+    is too short (fewer than 2 samples after ``after``; shorter than ``window``).  The names
+    keep the default 20 s / 10 s; other values are for exploration only.
+
+    Raises:
+        InvalidInputError: bad ``t`` / ``d`` (as :func:`trial_metrics`).
+    """
+    require_full_rate(log)
+    t = _check_time(get_array(log, "t"))
+    d = get_array(log, "d")
+    if d.shape != t.shape:
+        raise InvalidInputError(f"d must have shape ({t.size},) like t, got {d.shape}")
+    if not np.all(np.isfinite(d)):
+        raise InvalidInputError("d contains non-finite values (diverged trial?)")
+    late = (t - t[0]) > after
+    total_after, mean_after, _ = _window_error(t[late], d[late])
+    nan = float("nan")
+    if t[-1] - t[0] >= window - 1e-9:
+        last = t >= t[-1] - window - 1e-9  # (the 1e-9: a window start that falls on a sample time)
+        total_last, mean_last, max_last = _window_error(t[last], d[last])
+    else:  # a trial shorter than the window has no "last 10 s"
+        total_last = mean_last = max_last = nan
+    return {"total_d_after_20s": total_after, "mean_d_after_20s": mean_after, "total_d_last_10s": total_last,
+            "mean_d_last_10s": mean_last, "max_d_last_10s": max_last}
 
 
 def campaign_metrics(log: Any, *, transient: float = TRANSIENT_S) -> dict[str, float]:

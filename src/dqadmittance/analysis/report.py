@@ -291,7 +291,9 @@ def added_metrics_section(analysis: Any) -> ReportSection:
     paras = (
         "Not in the paper's tables (a reviewer's request): max ‖u‖ and ∫‖u‖ after the start-up transient (t > 1 s), the number of "
         "saturated steps, speed-limit and joint-limit steps per trial (from the trial's event counts), and for TAC the fraction of "
-        "steps with cond(M + D̄) < cond(M) and the median of cond(M + D̄)/cond(M) over a trial.",
+        "steps with cond(M + D̄) < cond(M) and the median of cond(M + D̄)/cond(M) over a trial; and the long-horizon error "
+        "∫d and μ(d) after t = 20 s and ∫d, μ(d), max d in the last 10 s of a trial (the whole-trial error is mostly the first "
+        "seconds' transient).",
     )
     return ReportSection("Added metrics", paras, (), analysis.added_tables())
 

@@ -1049,12 +1049,15 @@ def _known_metrics(names: frozenset[str]) -> tuple[Callable[[Any], Mapping[str, 
     function whose metric names are exactly ``names``, or None.  Rules: ``"rel"`` (within
     ``_RTOL32``), ``"exact"`` (read from the meta), ``"fraction_lt"`` (the TAC conditioning
     fraction); a metric without a rule is compared on float64 logs only."""
-    from ..analysis.metrics import ADDED_METRICS, METRIC_NAMES
+    from ..analysis.metrics import ADDED_METRICS, LONG_HORIZON_METRICS, METRIC_NAMES
 
     campaign = {**{k: "rel" for k in METRIC_NAMES}, "max_u_late": "rel", "total_u_late": "rel",
                 "saturated_steps": "exact", "overspeed_steps": "exact", "joint_limit_steps": "exact",
-                "cond_frac_improved": "fraction_lt", "cond_ratio_median": "rel"}
-    if names == frozenset(METRIC_NAMES + ADDED_METRICS):
+                "cond_frac_improved": "fraction_lt", "cond_ratio_median": "rel",
+                **{k: "rel" for k in LONG_HORIZON_METRICS}}  # sqrt(∫d²), time means and maxima of d
+    # (records written before the long-horizon metrics were added have all the others)
+    older = frozenset(METRIC_NAMES + tuple(m for m in ADDED_METRICS if m not in LONG_HORIZON_METRICS))
+    if names == frozenset(METRIC_NAMES + ADDED_METRICS) or names == older:
         from .campaign import analysis_metrics
 
         return analysis_metrics, campaign
