@@ -309,3 +309,90 @@ def test_five_pairs_give_finite_intervals_for_ratio_and_g():
     assert r["note"] == ""
     assert r["ratio_ci_low"] < r["median_ratio"] < r["ratio_ci_high"]
     assert math.isfinite(r["g_ci_low"]) and math.isfinite(r["g_ci_high"])
+
+
+# ------------------------------------------------------------------------------------------
+# failures included: the complete-pairs rule cannot hide the controller that fails
+
+
+def _fi(df, **kw):
+    from dqadmittance.analysis.claims import evaluate_claims_failures_included
+
+    return evaluate_claims_failures_included(df, n_boot=500, **kw).set_index("claim")
+
+
+def test_failures_included_do_not_let_a_failing_controller_look_equivalent():
+    # TAC diverges on 5 of 15 pairs where TPID finishes; on the other 10 they are equal
+    fails = {("tac", p): ("diverged", "joint speed") for p in (1, 4, 7, 10, 13)}
+    df = frame(15, statuses=fails, scale={"tidfl": 2.0, "tpid": 1.0, "tac": 1.0}, noise=0.01)
+    cp = evaluate_claims(df, n_boot=500).set_index("claim")
+    fi = _fi(df)
+    assert set(fi["basis"]) == {"failures included"} and list(fi.index) == [c.claim for c in CLAIMS]
+    row = fi.loc["err_total_d_tpid≈tac"]
+    assert cp.loc["err_total_d_tpid≈tac", "verdict"] == "holds" and cp.loc["err_total_d_tpid≈tac", "n_pairs"] == 10
+    assert row["n_pairs"] == 15 and row["verdict"] != "holds"
+    assert row["ci_low"] == 0.0  # resamples with 8+ of TAC's failures: median ratio TPID/TAC = 0
+    assert "TAC on 5" in row["note"] and "TPID failed on 0" in row["note"]
+    # TIDFL vs TAC: TAC's failures count as TAC's larger error, against the claim's direction
+    assert fi.loc["err_total_d_tidfl>tac", "n_pairs"] == 15
+    assert fi.loc["err_total_d_tidfl>tac", "effect"] < cp.loc["err_total_d_tidfl>tac", "effect"]
+    # the failure claims are the same rows as on the complete-pairs basis (every decided pair)
+    for claim in ("fail_tac≤tidfl", "fail_tac≤tpid"):
+        for col in ("n_pairs", "effect", "ci_low", "ci_high", "p_adjusted", "verdict"):
+            assert fi.loc[claim, col] == cp.loc[claim, col], (claim, col)
+    assert fi.loc["fail_tac≤tpid", "n_pairs"] == 15
+
+
+def test_failures_included_test_is_wilcoxon_with_each_failure_ranked_worst():
+    fails = {("tidfl", 2): ("diverged", ""), ("tidfl", 5): ("safety_stop", ""), ("tpid", 5): ("diverged", ""),
+             ("tpid", 8): ("diverged", "")}
+    df = frame(12, statuses=fails, noise=0.2)
+    fi = _fi(df, adjust="none")
+    w = df.pivot(index="pair", columns="controller", values="total_d")
+    x, y = w["tidfl"].to_numpy(), w["tpid"].to_numpy()
+    for big in (1e3, 1e9):  # any value above every finished trial: the same ranks, the same p
+        xs, ys = np.where(np.isnan(x), big, x), np.where(np.isnan(y), big, y)
+        ref = st.wilcoxon(xs - ys).pvalue  # pair 5 (both failed) is a zero difference: dropped
+        assert fi.loc["err_total_d_tidfl>tpid", "p_wilcoxon"] == pytest.approx(ref, rel=1e-12)
+    row = fi.loc["err_total_d_tidfl>tpid"]
+    assert row["n_pairs"] == 12 and "TIDFL failed on 2, TPID on 2 (both on 1)" in row["note"]
+    # the effect: per-pair ratios with TIDFL's failure ∞, TPID's 0, both 1
+    r = np.where(np.isnan(x) & np.isnan(y), 1.0, np.where(np.isnan(x), np.inf, np.where(np.isnan(y), 0.0, x / y)))
+    with np.errstate(divide="ignore"):  # log 0 = -inf: the median of the extended reals
+        assert row["effect"] == pytest.approx(float(np.exp(np.median(np.log(r)))), rel=1e-12)
+    # Holm over the metric's three comparisons, as on the complete pairs
+    holm = _fi(df).loc[["err_total_d_tidfl>tpid", "err_total_d_tidfl>tac", "err_total_d_tpid≈tac"]]
+    raw = fi.loc[holm.index, "p_wilcoxon"].tolist()
+    assert holm["p_adjusted"].tolist() == pytest.approx(adjust_p(raw, "holm"))
+
+
+def test_failures_included_keep_a_pair_a_third_controller_lost_and_judge_every_tac_trial():
+    df = frame(10, statuses={("tpid", 3): ("sensor_fault", "ft stuck"), ("tidfl", 6): ("diverged", "")})
+    df.loc[(df["controller"] == "tac") & (df["pair"] == 6), "cond_frac_improved"] = 0.97  # a counter-example
+    cp = evaluate_claims(df, n_boot=500).set_index("claim")
+    fi = _fi(df)
+    # TIDFL vs TAC keeps pair 3 (TPID's sensor fault is not theirs); TIDFL vs TPID does not
+    assert fi.loc["err_mean_d_tidfl>tac", "n_pairs"] == 10 and fi.loc["err_mean_d_tidfl>tpid", "n_pairs"] == 9
+    assert "1 pairs without a decided outcome" in fi.loc["err_mean_d_tidfl>tpid", "note"]
+    # the counter-example sits on a pair TIDFL failed: the complete pairs hide it, every TAC trial shows it
+    assert cp.loc["cond_always_smaller", "verdict"] == "holds" and cp.loc["cond_always_smaller", "n_pairs"] == 8
+    assert fi.loc["cond_always_smaller", "verdict"] == "reverses" and fi.loc["cond_always_smaller", "n_pairs"] == 10
+    assert fi.loc["cond_ratio<1", "n_pairs"] == 10 and fi.loc["cond_ratio<1", "verdict"] == "holds"
+
+
+def test_failures_included_small_and_degenerate_inputs():
+    # every TIDFL trial fails: the ratio is ∞ for every pair, the test still ranks them
+    df = frame(6, statuses={("tidfl", p): ("diverged", "") for p in range(6)})
+    fi = _fi(df)
+    row = fi.loc["err_max_d_tidfl>tpid"]
+    assert row["effect"] == math.inf and row["ci_low"] == math.inf and row["n_pairs"] == 6
+    assert row["verdict"] == ("holds" if row["p_adjusted"] < 0.05 else "undecided")
+    assert fi.loc["err_max_d_tidfl>tpid", "p_wilcoxon"] == pytest.approx(st.wilcoxon(np.ones(6)).pvalue)
+    # fewer decided pairs than min_pairs: no interval, undecided, said in the note
+    few = _fi(frame(3))
+    assert (few.loc[[c.claim for c in CLAIMS if c.claim.startswith("err_")], "verdict"] == "undecided").all()
+    assert "min_pairs" in few.loc["err_total_d_tidfl>tpid", "note"]
+    # a controller that is absent: no data, undecided
+    two = _fi(frame(8)[lambda d: d["controller"] != "tidfl"])
+    assert two.loc["err_total_d_tidfl>tpid", "verdict"] == "undecided" and two.loc["err_total_d_tidfl>tpid", "n_pairs"] == 0
+    assert two.loc["err_total_d_tpid≈tac", "n_pairs"] == 8

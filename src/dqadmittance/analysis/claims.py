@@ -81,6 +81,16 @@ equivalence margin (``equivalence_margin``, default 0.10, i.e. the ratio interva
 
 With fewer than ``min_pairs`` (default 5) complete pairs a claim's interval is NaN, its verdict
 ``"undecided"`` and its ``note`` says why; the p-values are still reported where they exist.
+
+Failures included (:func:`evaluate_claims_failures_included`)
+-------------------------------------------------------------
+The complete-pairs rule leaves out every pair where some controller failed, so a controller
+that fails where the others do not is judged only on the pairs it survives.  Beside it, every
+claim is also judged with the failures in: a metric claim on every pair where both of its
+controllers have a decided outcome, a failed trial ranked worst (Wilcoxon signed-rank on the
+differences with each failure above every finished trial; effect the median per-pair ratio
+with a failure as ratio ∞ or 0, bounds possibly infinite), the conditioning claims on every
+finished TAC trial, the failure claims as they are.  Same verdict rule.
 Nothing here raises for small or degenerate data, and no warning leaks out: warnings of the
 underlying routines are caught and written into ``note``.
 """
@@ -113,6 +123,9 @@ __all__ = [
     "cochrans_q",
     "complete_pairs",
     "evaluate_claims",
+    "evaluate_claims_failures_included",
+    "BASIS_COMPLETE",
+    "BASIS_FAILURES",
     "FAULT_INJECTED",
     "describe_faults",
     "failure_table",
@@ -976,3 +989,181 @@ def evaluate_claims(
     out["note"] = out["note"].fillna("")
     order = {c.claim: i for i, c in enumerate(claims)}
     return out.sort_values("claim", key=lambda s: s.map(order)).reset_index(drop=True)
+
+
+# ------------------------------------------------------------------------------------------
+# the claims with failures included
+
+#: the ``basis`` of :func:`evaluate_claims` rows (complete pairs) and of
+#: :func:`evaluate_claims_failures_included` rows
+BASIS_COMPLETE = "complete pairs"
+BASIS_FAILURES = "failures included"
+#: a failed trial's log-ratio in the failures-included effect (module docstring): beyond any
+#: finite log-ratio, and exp of it (or of half of it) overflows to inf (underflows to 0)
+_FAILED_LOG_RATIO = 1e6
+
+
+def _failed_ranked_worst(x: np.ndarray, y: np.ndarray, fx: np.ndarray, fy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``x``, ``y`` with each failed trial's value replaced by ``W = 2 max|finite values| + 1``:
+    every difference with one failure is then larger in size than every difference without
+    (|x − y| ≤ max for non-negative values), ordered by the other trial's value, and two
+    failures tie (difference 0).  Wilcoxon's statistic does not depend on ``W`` beyond that."""
+    finite = np.concatenate([x[~fx], y[~fy]])
+    w = 2.0 * float(np.max(np.abs(finite))) + 1.0 if finite.size else 1.0
+    return np.where(fx, w, x), np.where(fy, w, y)
+
+
+def evaluate_claims_failures_included(
+    df: pd.DataFrame,
+    *,
+    seed: int = 0,
+    n_boot: int = 2000,
+    alpha: float = 0.05,
+    adjust: str = "holm",
+    equivalence_margin: float = 0.10,
+    failure_margin: float = 0.10,
+    min_pairs: int = 5,
+    claims: Sequence[Claim] = CLAIMS,
+) -> pd.DataFrame:
+    """Every claim judged with the failures in, beside :func:`evaluate_claims` (complete pairs),
+    so that leaving the failed pairs out can never hide the controller that fails.
+
+    * Metric claims (``a > b``, ``a < b``, ``a ≠ b``, ``a ≈ b``): on every pair where ``a`` and
+      ``b`` both have a decided outcome (ok with a finite metric, diverged, safety stop), a
+      failed trial ranked worst (a larger error, a larger control signal than any finished
+      trial; two failures tie).  Test: the Wilcoxon signed-rank test on the differences with
+      each failure set to a value above every finished one (:func:`_failed_ranked_worst`; the
+      test depends on the ranks only), Holm / Bonferroni over the comparisons of the metric's
+      claims (the paper's K = 3).  Effect: the median per-pair ratio a/b with a failure of
+      ``a`` as ratio ∞, of ``b`` as 0, of both as 1, with its seeded bootstrap interval (pairs
+      resampled; bounds may be 0 or ∞: a failure-driven median).  Verdict: the rule of
+      :func:`evaluate_claims` on that effect and interval (an infinite bound is outside every
+      margin, so a controller that fails on many pairs is never "equivalent").
+    * Conditioning claims (``= 1``, ``< 1``, TAC only): on every finished TAC trial, whatever
+      the other controllers did (a failed TAC trial has no conditioning value: counted in the
+      note).
+    * Failure claims (``a ≤ b``): as in :func:`evaluate_claims` (they already count every
+      decided pair).
+
+    Pairs with an injected fault are left out (module docstring).  Returns the columns of
+    :func:`evaluate_claims` plus ``basis`` (:data:`BASIS_FAILURES`); ``n_pairs`` is the
+    number of pairs (trials, for the conditioning claims) the verdict rests on.
+    """
+    if adjust not in ("holm", "bonferroni", "none"):
+        raise InvalidInputError(f"adjust must be 'holm', 'bonferroni' or 'none', got {adjust!r}")
+    kw = dict(seed=seed, n_boot=n_boot, alpha=alpha, adjust=adjust, equivalence_margin=equivalence_margin,
+              failure_margin=failure_margin, min_pairs=min_pairs)
+    d = _comparison(_frame(df))
+    rows = []
+    metric_claims = [c for c in claims if c.direction in ("a > b", "a < b", "a ≠ b", "a ≈ b")]
+    # one test per (metric, unordered pair of controllers); the family: the metric's comparisons
+    tests: dict[tuple[str, frozenset], dict] = {}
+    for c in metric_claims:
+        key = (c.metric, frozenset((c.a, c.b)))
+        if key in tests:
+            continue
+        a, b = sorted((c.a, c.b), key=lambda s: (_order_key(s), s))
+        tests[key] = _failures_included_pair(d, c.metric, a, b, seed=seed, n_boot=n_boot, min_pairs=min_pairs)
+    for metric in dict.fromkeys(k[0] for k in tests):
+        fam = [k for k in tests if k[0] == metric]
+        ps = [tests[k]["p"] for k in fam]
+        adj = adjust_p(ps, adjust) if adjust != "none" else ps
+        for k, p in zip(fam, adj, strict=True):
+            tests[k]["p_adjusted"] = p
+    test_name = "Wilcoxon, failure ranked worst"
+    for c in metric_claims:
+        r = tests[(c.metric, frozenset((c.a, c.b)))]
+        base = {"claim": c.claim, "description": c.description, "metric": c.metric, "a": c.a, "b": c.b,
+                "direction": c.direction, "source": c.source, "test": test_name, "n_pairs": r["n"]}
+        ratio, lo, hi = r["ratio"], r["lo"], r["hi"]
+        if r["a"] != c.a:  # the test ran as (b, a): invert the ratio and its interval
+            with np.errstate(divide="ignore"):
+                ratio, lo, hi = (float(np.divide(1.0, v)) if v == v else math.nan for v in (ratio, hi, lo))
+        p_adj = r["p_adjusted"]
+        if r["n"] < min_pairs or not (lo == lo and hi == hi):
+            verdict = "undecided"
+        else:  # an infinite bound (a failure-driven median) lies outside every margin
+            verdict = _verdict_two(c.direction, p_adj, min(max(lo, 1e-300), 1e300), min(max(hi, 1e-300), 1e300),
+                                   alpha, equivalence_margin)
+        note = r["note"]
+        if r["n"] < min_pairs:
+            note = "; ".join(s for s in (note, f"{r['n']} decided pairs < min_pairs = {min_pairs}: no confidence interval") if s)
+        rows.append({**base, "effect": ratio, "ci_low": lo, "ci_high": hi, "hedges_g": math.nan, "p_paired_t": math.nan,
+                     "p_wilcoxon": r["p"], "p_adjusted": p_adj, "verdict": verdict, "note": note})
+    cond = [c for c in claims if c.direction in ("< 1", "= 1")]
+    for c in cond:
+        sub = d[d["controller"] == c.a]
+        n_failed = int(sub["status"].isin(FAILURE_STATUSES).sum())
+        if not len(sub):
+            rows.append({"claim": c.claim, "description": c.description, "metric": c.metric, "a": c.a, "b": c.b,
+                         "direction": c.direction, "source": c.source, "test": "", "n_pairs": 0, "verdict": "undecided",
+                         "note": f"no {_lab(c.a)} trials"})
+            continue
+        ev = evaluate_claims(sub, claims=[c], **kw).iloc[0].to_dict()
+        ev["note"] = "; ".join(s for s in (f"every finished {_lab(c.a)} trial, whatever the others did",
+                                           f"{n_failed} failed {_lab(c.a)} trials have no value" if n_failed else "",
+                                           str(ev.get("note") or "")) if s)
+        rows.append(ev)
+    fails = [c for c in claims if c.direction == "a ≤ b"]
+    if fails:
+        rows += evaluate_claims(d, claims=fails, **kw).to_dict("records")
+    cols = ["claim", "description", "metric", "a", "b", "direction", "source", "test", "n_pairs", "effect", "ci_low",
+            "ci_high", "hedges_g", "p_paired_t", "p_wilcoxon", "p_adjusted", "verdict", "note"]
+    out = pd.DataFrame(rows).reindex(columns=cols)
+    out["note"] = out["note"].fillna("")
+    out["basis"] = BASIS_FAILURES
+    order = {c.claim: i for i, c in enumerate(claims)}
+    return out.sort_values("claim", key=lambda s: s.map(order)).reset_index(drop=True)
+
+
+def _failures_included_pair(d: pd.DataFrame, metric: str, a: str, b: str, *, seed: int, n_boot: int,
+                            min_pairs: int) -> dict:
+    """The failures-included test and effect of ``a`` vs ``b`` on ``metric`` (see
+    :func:`evaluate_claims_failures_included`)."""
+    out = {"a": a, "b": b, "n": 0, "p": math.nan, "ratio": math.nan, "lo": math.nan, "hi": math.nan, "note": ""}
+    if metric not in d.columns:
+        out["note"] = f"column {metric!r} absent"
+        return out
+    wide_s = d.pivot(index="pair", columns="controller", values="status").reindex(columns=[a, b])
+    wide_v = d.pivot(index="pair", columns="controller", values=metric).reindex(columns=[a, b])
+    wide_v = wide_v.apply(pd.to_numeric, errors="coerce").astype(float)
+    st_a, st_b = wide_s[a], wide_s[b]
+    fa, fb = st_a.isin(FAILURE_STATUSES), st_b.isin(FAILURE_STATUSES)
+    ok_a = (st_a == OK_STATUS) & np.isfinite(wide_v[a])
+    ok_b = (st_b == OK_STATUS) & np.isfinite(wide_v[b])
+    keep = (fa | ok_a) & (fb | ok_b)
+    left = int((~keep).sum())
+    fa, fb = fa[keep].to_numpy(bool), fb[keep].to_numpy(bool)
+    x, y = wide_v.loc[keep, a].to_numpy(float), wide_v.loc[keep, b].to_numpy(float)
+    n = int(keep.sum())
+    out["n"] = n
+    notes = [f"{n} decided pairs: {_lab(a)} failed on {int(fa.sum())}, {_lab(b)} on {int(fb.sum())} (both on {int((fa & fb).sum())})"]
+    if left:
+        notes.append(f"{left} pairs without a decided outcome or a finite {metric} for both left out")
+    caught = _Caught(notes)
+    if n >= 2:
+        xw, yw = _failed_ranked_worst(x, y, fa, fb)
+        diff = xw - yw
+        if np.any(diff != 0):
+            r = caught.run(_st.wilcoxon, diff)
+            if r is not None:
+                out["p"] = float(r.pvalue)
+        else:
+            notes.append("Wilcoxon undefined: all differences are 0")
+        fin = ~fa & ~fb
+        if np.all(x[fin] > 0) and np.all(y[fin] > 0) and np.all(x[~fa] > 0) and np.all(y[~fb] > 0):
+            with np.errstate(divide="ignore", invalid="ignore"):
+                lr = np.where(fa & fb, 0.0, np.where(fa, _FAILED_LOG_RATIO, np.where(fb, -_FAILED_LOG_RATIO,
+                                                                                      np.log(x) - np.log(y))))
+            with np.errstate(over="ignore"):
+                out["ratio"] = float(np.exp(np.median(lr)))
+                if n >= min_pairs:
+                    lo, hi = _boot_ci((lr,), lambda r, axis=-1: np.median(r, axis=axis), n_boot=n_boot, seed=seed,
+                                      caught=caught)
+                    out["lo"], out["hi"] = float(np.exp(lo)), float(np.exp(hi))
+        else:
+            notes.append("ratio a/b undefined: a value is not positive")
+        if fa.any() or fb.any():
+            notes.append("effect: median ratio with a failure of a as ∞, of b as 0")
+    out["note"] = "; ".join(notes)
+    return out
