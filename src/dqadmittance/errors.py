@@ -96,9 +96,17 @@ class SafetyStopError(DQAdmittanceError, RuntimeError):
 
 
 class URDFError(InvalidInputError):
-    """A URDF this library cannot use as a serial arm: unreadable, a tree, a joint other than
-    revolute or fixed, a missing limit, an unknown effector link. The message names the joint
-    or link and what to change."""
+    """A URDF this library cannot use as a serial arm: unreadable, not one tree of links, a
+    tree of moving joints, a joint other than revolute or fixed, a malformed or unphysical
+    number (mass, inertia, origin, axis, limit), a moving body without mass, a missing limit,
+    an unknown effector link or one before the last joint. The message names the joint or link,
+    the element and attribute, what is wrong and what is allowed
+    (:mod:`dqadmittance.robots.urdf_check`)."""
+
+
+class URDFWarning(UserWarning):
+    """A URDF value that is physically odd but valid, used as written (e.g. a link inertia far
+    above a solid body's of the link's mass and size: :mod:`dqadmittance.robots.urdf_check`)."""
 
 
 class CoreBuildError(DQAdmittanceError, ImportError):

@@ -13,7 +13,9 @@ Two independent readers of the same file:
 
 Fixed joints are merged (Pinocchio: into frames; the MJCF keeps them as bodies with no joint).
 Anything else — a continuous, prismatic, floating or planar joint, a mimic joint, a branch of
-moving joints (a tree) — is refused with :class:`~dqadmittance.errors.URDFError`.
+moving joints (a tree) — is refused with :class:`~dqadmittance.errors.URDFError`, and so is a
+malformed or unphysical number, a broken tree, a moving body without mass: the file is checked
+by :mod:`.urdf_check` before Pinocchio or MuJoCo read it.
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ from ..errors import InvalidInputError, URDFError
 from .mjcf import EFFECTOR_SITE, MjcfExtras, mjcf_document, motors_xml
 from .params import RobotParams, _positive_vector, load_lwr4_params
 from .pinocchio_model import effector_placement, joint_placement, link_inertia_in_joint_frame
+from .urdf_check import TOL, check_arm, check_tree, effector_links, number
 
 #: the keys of ``from_urdf(limits=...)``
 LIMIT_KEYS = ("q_min", "q_max", "qd_max", "tau_max")
@@ -57,7 +60,8 @@ def read_urdf(source: str | os.PathLike) -> str:
 
 class _Chain:
     """What the URDF says of its joints (read with ElementTree: the chain, limits, friction,
-    and clear errors before Pinocchio or MuJoCo read it)."""
+    and clear errors before Pinocchio or MuJoCo read it; the structure is checked by
+    :func:`.urdf_check.check_tree`)."""
 
     def __init__(self, text: str):
         try:
@@ -68,40 +72,33 @@ class _Chain:
             raise URDFError(f"the URDF's root element must be <robot>, got <{root.tag}>")
         self.root = root
         self.name = root.get("name", "robot")
-        self.links = [link.get("name") for link in root.findall("link")]
-        self.joints = {}
-        children: dict[str, list] = {}
-        child_links = set()
-        for j in root.findall("joint"):
-            name, kind = j.get("name"), j.get("type")
+        self.tree = tree = check_tree(root)
+        self.links = list(tree.links)
+        self.joints = tree.joints
+        for name, j in tree.joints.items():
+            kind = j.get("type")
             if kind not in ("revolute", "fixed"):
                 raise URDFError(
-                    f"joint {name!r} is {kind!r}: a serial arm of revolute joints is supported (revolute and fixed "
-                    f"joints only; a continuous joint needs limits: make it revolute; remove a gripper's joints)"
+                    f"joint {name!r} is {kind!r} (<joint type={kind!r}>): a serial arm of revolute joints is supported "
+                    f"(revolute and fixed joints only; a continuous joint needs limits: make it revolute; remove a "
+                    f"gripper's joints)"
                 )
             if j.find("mimic") is not None:
                 raise URDFError(f"joint {name!r} is a mimic joint: not supported (a serial arm of independent joints)")
-            parent, child = j.find("parent"), j.find("child")
-            if parent is None or child is None:
-                raise URDFError(f"joint {name!r} needs a <parent link=...> and a <child link=...>")
-            self.joints[name] = j
-            children.setdefault(parent.get("link"), []).append(j)
-            child_links.add(child.get("link"))
-        roots = [link for link in self.links if link not in child_links]
-        if len(roots) != 1:
-            raise URDFError(f"the URDF must have one root link, got {roots}")
+        children = {link: [tree.joints[j] for j in names] for link, names in tree.children.items()}
 
         def moving(j) -> bool:  # a revolute joint at or below joint j
-            return j.get("type") == "revolute" or any(moving(c) for c in children.get(j.find("child").get("link"), []))
+            return j.get("type") == "revolute" or any(moving(c) for c in children[j.find("child").get("link")])
 
         self.chain: list[str] = []  # the revolute joints from the root out
-        link = roots[0]
+        link = tree.base
         while True:
-            branches = [j for j in children.get(link, []) if moving(j)]
+            branches = [j for j in children[link] if moving(j)]
             if len(branches) > 1:
                 raise URDFError(
                     f"not a serial arm: link {link!r} carries the moving branches {[j.get('name') for j in branches]} "
-                    f"(a tree: remove the branch)"
+                    f"(a tree: the <joint>s with <parent link={link!r}> lead to revolute joints on more than one branch); "
+                    f"allowed: one chain of revolute joints from the base (remove the branch, or make its joints fixed)"
                 )
             if not branches:
                 break
@@ -113,13 +110,7 @@ class _Chain:
     def _number(tag, attr: str, joint: str) -> float | None:
         if tag is None or tag.get(attr) is None:
             return None
-        try:
-            value = float(tag.get(attr))
-        except ValueError:
-            raise URDFError(f"joint {joint!r}: <{tag.tag} {attr}={tag.get(attr)!r}> is not a number") from None
-        if not np.isfinite(value):
-            raise URDFError(f"joint {joint!r}: <{tag.tag} {attr}={tag.get(attr)!r}> must be finite")
-        return value
+        return number(tag.get(attr), f"joint {joint!r}", (tag.tag,), attr, "a finite number")
 
     def limits(self, name: str) -> dict[str, float | None]:
         tag = self.joints[name].find("limit")
@@ -176,13 +167,26 @@ def _joint_limits(chain: _Chain, joints: list[str], limits: Mapping | None) -> d
                 )
             vals.append(v)
         out[key] = np.array(vals)
+
+    def written(name: str, *keys: str) -> str:  # where the URDF's values in force came from
+        if any(key in given for key in keys):
+            return "from limits="
+        tag = chain.joints[name].find("limit")
+        return "<limit " + " ".join(f"{what[key]}={tag.get(what[key])!r}" for key in keys) + ">"
+
     for key in ("qd_max", "tau_max"):
         for name, v in zip(joints, out[key]):
             if not v > 0:
-                raise URDFError(f"joint {name!r}: the {what[key]} limit must be > 0, got {v:g} (give limits={{{key!r}: ...}})")
+                raise URDFError(
+                    f"joint {name!r}: the {what[key]} limit must be > 0, got {v:g} ({written(name, key)}); "
+                    f"allowed: a finite number > 0 (or give limits={{{key!r}: ...}})"
+                )
     for name, lo, hi in zip(joints, out["q_min"], out["q_max"]):
         if not lo < hi:
-            raise URDFError(f"joint {name!r}: the lower limit {lo:g} must be below the upper {hi:g} (give limits={{'q_min': ..., 'q_max': ...}})")
+            raise URDFError(
+                f"joint {name!r}: the lower limit {lo:g} must be below the upper {hi:g} ({written(name, 'q_min', 'q_max')}); "
+                f"allowed: lower < upper (or give limits={{'q_min': ..., 'q_max': ...}})"
+            )
     return out
 
 
@@ -214,8 +218,14 @@ def from_urdf(path: str | os.PathLike, effector: str, *, armature: float | np.nd
         limits in force written into it). ``params`` is ``None`` (no DH table).
 
     Raises:
-        URDFError: not a serial arm of revolute (and fixed) joints, an unknown effector link, a
-            missing or invalid limit.
+        URDFError: not a serial arm of revolute (and fixed) joints, an unknown effector link or
+            one before the last joint, a missing or invalid limit, a malformed or unphysical
+            number (mass, inertia, origin, axis), a moving body without mass: every check of
+            :mod:`.urdf_check`, made before Pinocchio or MuJoCo read the file.
+
+    Warns:
+        URDFWarning: a physically odd but valid value, used as written (a link inertia far
+            above a solid body's of its mass and size; see :mod:`.urdf_check`).
     """
     from ..model import RobotModel
 
@@ -224,11 +234,17 @@ def from_urdf(path: str | os.PathLike, effector: str, *, armature: float | np.nd
     if not isinstance(effector, str):
         raise InvalidInputError(f"effector must be a link name (str), got {type(effector).__name__}")
     if effector not in chain.links:
-        raise URDFError(f"effector link {effector!r} is not a link of the URDF; links: {', '.join(map(repr, chain.links))}")
+        after = effector_links(chain.tree, chain.chain)
+        allowed = f"a link on the last joint {chain.chain[-1]!r}: {', '.join(map(repr, after))}" if after else "a link"
+        raise URDFError(
+            f"effector link {effector!r} is not a link of the URDF (no <link name={effector!r}>); allowed: {allowed}; "
+            f"links: {', '.join(map(repr, chain.links))}"
+        )
     joints = chain.chain
     n = len(joints)
     if n == 0:
         raise URDFError("the URDF has no revolute joint")
+    check_arm(chain.tree, joints, effector)
     lim = _joint_limits(chain, joints, limits)
     text = chain.with_limits(lim)
     model = _pinocchio_model(text)
@@ -243,7 +259,7 @@ def from_urdf(path: str | os.PathLike, effector: str, *, armature: float | np.nd
     if fid >= model.nframes:  # pragma: no cover - every URDF link is a BODY frame
         raise URDFError(f"effector link {effector!r} has no frame in the Pinocchio model")
     parent = model.frames[fid].parentJoint
-    if parent != n:
+    if parent != n:  # pragma: no cover - refused by check_arm from the XML
         raise URDFError(
             f"effector link {effector!r} rides on joint {model.names[parent]!r}, not on the last joint {model.names[n]!r}: "
             f"choose a link after the last joint"
@@ -270,6 +286,34 @@ def _quat_matrix(quat) -> np.ndarray:
     mat = np.zeros(9)
     mujoco.mju_quat2Mat(mat, np.asarray(quat, dtype=float) / np.linalg.norm(quat))
     return mat.reshape(3, 3)
+
+
+def _inertial_xml(body) -> str:
+    """The MJCF ``<inertial>`` of a body of MuJoCo's URDF import, in the body's frame: its
+    ``fullinertia``; or, for a tensor at the triangle inequality's bound (within
+    :data:`.urdf_check.TOL`, as :func:`.urdf_check.check_arm` accepts), its principal moments
+    with the largest set to the sum of the other two (``diaginertia`` and the principal axes'
+    ``quat``), which MuJoCo's compiler, testing A + B >= C without tolerance on the moments it
+    computes, accepts."""
+    rot = _quat_matrix(body.iquat)
+    full = np.asarray(body.fullinertia, dtype=float)
+    if np.isnan(full[0]):
+        tensor = np.diag(np.asarray(body.inertia, dtype=float))
+    else:
+        ixx, iyy, izz, ixy, ixz, iyz = full
+        tensor = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+    ib = rot @ tensor @ rot.T
+    pos = f'pos="{_fmt(body.ipos)}" mass="{body.mass:.17g}"'
+    moments, axes = np.linalg.eigh(ib)
+    if moments[2] < (moments[0] + moments[1]) * (1 - TOL):
+        six = [ib[0, 0], ib[1, 1], ib[2, 2], ib[0, 1], ib[0, 2], ib[1, 2]]
+        return f'<inertial {pos} fullinertia="{_fmt(six)}"/>'
+    if np.linalg.det(axes) < 0:
+        axes[:, 2] = -axes[:, 2]
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, axes.ravel())
+    moments[2] = min(moments[2], moments[0] + moments[1])
+    return f'<inertial {pos} quat="{_fmt(quat)}" diaginertia="{_fmt(moments)}"/>'
 
 
 def urdf_mjcf(
@@ -322,16 +366,7 @@ def urdf_mjcf(
                 f'armature="{arm[i]:.17g}" damping="{damp[i]:.17g}" frictionloss="{fric[i]:.17g}"/>'
             )
         if body.mass > 0:
-            rot = _quat_matrix(body.iquat)
-            full = np.asarray(body.fullinertia, dtype=float)
-            if np.isnan(full[0]):
-                tensor = np.diag(np.asarray(body.inertia, dtype=float))
-            else:
-                ixx, iyy, izz, ixy, ixz, iyz = full
-                tensor = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
-            ib = rot @ tensor @ rot.T
-            six = [ib[0, 0], ib[1, 1], ib[2, 2], ib[0, 1], ib[0, 2], ib[1, 2]]
-            lines.append(f'{pad}  <inertial pos="{_fmt(body.ipos)}" mass="{body.mass:.17g}" fullinertia="{_fmt(six)}"/>')
+            lines.append(f"{pad}  {_inertial_xml(body)}")
         if len(body.joints):
             lines.append(f'{pad}  <geom class="link" type="sphere" size="0.05"/>')
         for child in body.bodies:
