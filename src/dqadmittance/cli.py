@@ -10,6 +10,7 @@ import contextlib
 import signal
 import sys
 import threading
+import warnings
 
 import numpy as np
 
@@ -172,6 +173,11 @@ def sigterm_as_interrupt():
         signal.signal(signal.SIGTERM, previous)
 
 
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """A warning on the command line: ``dqadmittance: warning: …`` (no file, line or source)."""
+    print(f"dqadmittance: warning: {message}", file=sys.stderr if file is None else file)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run one command.  Exit status (docs/GUIDE.md, "Exit status"): 0 done (an experiment's
     diverged or stopped trials are results), 1 ``simulate``'s trial diverged or stopped, or an
@@ -186,7 +192,8 @@ def main(argv: list[str] | None = None) -> int:
 
         use_offscreen_gl()
     try:
-        with sigterm_as_interrupt():
+        with sigterm_as_interrupt(), warnings.catch_warnings():
+            warnings.showwarning = _show_warning  # one line per warning, as the errors
             return int(args.func(args) or 0)
     except DQAdmittanceError as err:
         print(f"dqadmittance: error: {err}", file=sys.stderr)

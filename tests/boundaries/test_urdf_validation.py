@@ -275,3 +275,18 @@ def test_tensor_at_the_triangle_bound_loads_in_both_models(seed):
     M = np.zeros((6, 6))
     mujoco.mj_fullM(model, data, M)
     assert np.abs(M - robot.mass_matrix(q)).max() <= 1e-10 * np.abs(M).max()
+
+
+def test_cli_prints_an_odd_inertia_as_one_warning_line(tmp_path, capsys):
+    from dqadmittance import cli
+
+    path = tmp_path / "ur5_cli.urdf"  # a fresh path: warnings are given once per file and process
+    path.write_text(UR5)
+    rc = cli.main(["model", str(path), "--effector", "ee_link", "--samples", "3"])
+    err = capsys.readouterr().err
+    assert rc == 0, err
+    lines = [line for line in err.splitlines() if "wrist" in line]
+    assert len(lines) == 3, err
+    for line in lines:
+        assert line.startswith("dqadmittance: warning: link 'wrist_"), line
+    assert "URDFWarning" not in err and ".py:" not in err, err
