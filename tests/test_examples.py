@@ -254,15 +254,20 @@ def _text(cell) -> str:
     return "".join(o.get("text", "") + o.get("data", {}).get("text/plain", "") for o in cell.get("outputs", []))
 
 
-def test_committed_notebook_has_no_outputs():
+def test_committed_notebook_has_its_outputs():
+    """The notebook is stored executed: every code cell has its outputs, in order, none an
+    error, and they say what a fresh run says (the same checks)."""
     import nbformat
 
     nb = nbformat.read(NOTEBOOK, as_version=4)
     nbformat.validate(nb)
     code = [c for c in nb.cells if c.cell_type == "code"]
-    assert len(code) >= 8 and len(nb.cells) - len(code) >= 8  # code and explanations
-    for cell in code:
-        assert cell.outputs == [] and cell.execution_count is None
+    assert len(code) >= 13 and len(nb.cells) - len(code) >= 13  # code and explanations
+    for i, cell in enumerate(code, start=1):
+        assert cell.outputs and cell.execution_count == i, (i, cell.source[:60])
+        assert not cell.metadata.get("execution")  # no timings: a rerun changes only what it computes
+    assert nb.metadata.kernelspec["name"] == "python3"  # not the temporary kernel it ran in
+    _check_tutorial_outputs(code)
 
 
 def test_notebook_tutorial_runs_without_errors(tmp_path, monkeypatch):
@@ -270,12 +275,20 @@ def test_notebook_tutorial_runs_without_errors(tmp_path, monkeypatch):
     from nbclient import NotebookClient
 
     nb = nbformat.read(NOTEBOOK, as_version=4)
+    for cell in nb.cells:  # run from a clean slate, not on the stored outputs
+        if cell.cell_type == "code":
+            cell.outputs, cell.execution_count = [], None
     client = NotebookClient(
         nb, kernel_name=_kernel(tmp_path, monkeypatch), timeout=120, allow_errors=False,
         resources={"metadata": {"path": str(tmp_path)}},
     )
     client.execute()  # CellExecutionError on the first cell that raises
-    code = [c for c in nb.cells if c.cell_type == "code"]
+    _check_tutorial_outputs([c for c in nb.cells if c.cell_type == "code"])
+
+
+def _check_tutorial_outputs(code) -> None:
+    """What the tutorial's code cells printed and drew, against the library's logs or an
+    independent computation."""
     assert all(o.get("output_type") != "error" for c in code for o in c.outputs)
     text = "\n".join(_text(c) for c in code)
     # the model card
@@ -289,8 +302,8 @@ def test_notebook_tutorial_runs_without_errors(tmp_path, monkeypatch):
     # the sensor reads the payload's weight
     m = re.search(rf"measured \|f\| while the payload is on: {NUM} N \(m g = 4.32 N\)", text)
     assert m and float(m.group(1)) == pytest.approx(0.44 * G, rel=0.05)
-    # the two plots were drawn
-    assert sum("image/png" in o.get("data", {}) for c in code for o in c.outputs) == 2
+    # the three plots were drawn (error and conditioning, K_d, the push)
+    assert sum("image/png" in o.get("data", {}) for c in code for o in c.outputs) == 3
     m = re.search(rf"TAC: cond\(M\) {NUM} -> cond\(M \+ D\) {NUM} at the end", text)
     assert m and float(m.group(2)) < float(m.group(1))
     # K_d: the reference's shift follows the closed-form step response, 4 m g / K_d static
@@ -308,3 +321,84 @@ def test_notebook_tutorial_runs_without_errors(tmp_path, monkeypatch):
     # the stored rows are a subset of the full-rate ones, rounded to float32
     assert m and float(m.group(2)) <= float(m.group(1)) * (1 + 2**-23)
     assert float(m.group(2)) == pytest.approx(float(m.group(1)), rel=1e-3)
+    _check_loop_section(text)
+    _check_si_push_urdf_sections(text)
+
+
+def _check_loop_section(text: str) -> None:
+    """ControlLoop on the ideal plant: with no wrench the admittance's state y = vec6 log(x_c* x_d)
+    is the closed-form free response y(0) (s2 e^(s1 t) - s1 e^(s2 t)) / (s2 - s1) (computed here,
+    y(0) from dqrobotics' log of the model's poses); the arm tracks x_c and nears x_d."""
+    import dqadmittance as dqa
+    from dqrobotics import log as dq_log, vec6
+
+    rows = re.findall(rf"t = {NUM} s: \|y\| = {NUM}, closed form {NUM} \(largest difference {NUM}\); d = {NUM}, "
+                      rf"\|x - x_d\| = {NUM}, \|tau\| = {NUM} N m", text)
+    assert [float(r[0]) for r in rows] == [0.0, 0.5, 1.0, 1.5, 1.995], text
+    robot = dqa.lwr4(armature=0.1)
+    q0 = np.array(Q_PAPER)
+    x_0, x_d = robot.fkm(q0), robot.fkm(q0 + 0.2)
+    y0 = np.linalg.norm(vec6(dq_log(x_0.conj() * x_d)))
+    s1, s2 = np.roots([1.5, 300.0, 100.0])
+    distance = []
+    for t, y, closed, diff, d, dist, _tau in ((float(v) for v in r) for r in rows):
+        h = (s2 * np.exp(s1 * t) - s1 * np.exp(s2 * t)) / (s2 - s1)
+        assert y == pytest.approx(y0 * h, abs=1e-6) and closed == pytest.approx(y0 * h, abs=1e-6), t  # printed to 1e-6
+        assert diff < 1e-12 and d < 1e-2, t
+        distance.append(dist)
+    assert distance[0] == pytest.approx(dqa.pose_distance(x_0, x_d), abs=1e-4)
+    assert distance == sorted(distance, reverse=True) and distance[-1] < 0.6 * distance[0]
+
+
+def _check_si_push_urdf_sections(text: str) -> None:
+    """SI gains: the DQ-log diagonals are 4 x the SI values (rotation first) and the SI table
+    states them back with zeta and omega0 (computed here); a push: x_c yields by f / k, on the
+    ideal plant exactly along the closed form, on MuJoCo within the F/T sensor's bias and noise
+    of it and, in transit, of the response to the sensor's filtered push (scipy); the URDF arm
+    equals the built-in model and yields the same."""
+    import scipy.signal
+
+    from dqadmittance.sim.testbed import get_preset
+
+    k_t, m_t, k_r, m_r = 200.0, 2.0, 20.0, 0.2  # the notebook's soft gains (SI), zeta = 1
+    b_t, b_r = 2 * np.sqrt(k_t * m_t), 2 * np.sqrt(k_r * m_r)
+    want = {"M_d": [m_r] * 3 + [m_t] * 3, "B_d": [b_r] * 3 + [b_t] * 3, "K_d": [k_r] * 3 + [k_t] * 3}
+    for name, si in want.items():
+        m = re.search(rf"{name} diagonal \(DQ-log, \[rotation; translation\]\): \[([^\]]*)\]", text)
+        assert m, text
+        assert np.array(m.group(1).split(), dtype=float) == pytest.approx(4 * np.array(si), abs=1e-6), name
+    for axis, (mass, damp, stiff, unit) in {"z": (m_t, b_t, k_t, ("kg", "N s/m", "N/m")),
+                                            "rz": (m_r, b_r, k_r, ("kg m\\^2", "N m s/rad", "N m/rad"))}.items():
+        row = rf"\n{axis} +{mass:g} {unit[0]} +{damp:g} {unit[1]} +{stiff:g} {unit[2]} +1 +{np.sqrt(stiff / mass):g}\n"
+        assert re.search(row, text), (row, text)
+    # the push: 10 N down, f / k = -50 mm
+    f = -10.0
+    static = 1000 * f / k_t
+    got = {}
+    for plant in ("ideal", "mujoco"):
+        m = re.search(rf"{plant}: status ok; at 2.495 s x_c has yielded {NUM} mm \(f/k = {NUM} mm\), "
+                      rf"largest \|x_c - closed form\| {NUM} mm; the arm {NUM} mm", text)
+        assert m, text
+        got[plant] = [float(v) for v in m.groups()]
+        assert got[plant][1] == pytest.approx(static, abs=1e-3)
+        assert abs(got[plant][3]) > abs(got[plant][0])  # the arm went further than x_c (printed)
+    assert got["ideal"][0] == pytest.approx(static, abs=1e-3) and got["ideal"][2] < 1e-9
+    lwr4 = get_preset("lwr4")
+    # the MuJoCo testbed's sensor: a force bias and white noise (filtered) [N] → x_c off by up to (bias + 3 sigma) / k
+    slack = 1000 * (np.linalg.norm(lwr4.ft_bias[:3]) + 3 * lwr4.ft_force_noise) / k_t  # 1.4 mm
+    assert got["mujoco"][0] == pytest.approx(static, abs=slack)
+    # in transit, x_c follows the response to the push through the sensor's first-order filter
+    t = np.arange(0.0, 2.25, 1e-4)
+    filtered = scipy.signal.lti([1.0], np.polymul([m_t, b_t, k_t], [1 / (2 * np.pi * lwr4.ft_filter_hz), 1.0]))
+    _, y_filtered, _ = scipy.signal.lsim(filtered, np.full_like(t, f), t)
+    w0 = np.sqrt(k_t / m_t)
+    lag = 1000 * np.abs(y_filtered - f / k_t * (1 - (1 + w0 * t) * np.exp(-w0 * t))).max()  # 5.5 mm
+    assert got["mujoco"][2] == pytest.approx(lag, abs=slack)
+    # the URDF arm
+    assert "lwr4.urdf: 7 revolute joints (joint1, joint2, joint3, joint4, joint5, joint6, joint7), effector link 'flange'" in text
+    m = re.search(rf"largest difference from the built-in model over 20 random q: x_vec {NUM}, J {NUM}, M {NUM}, g {NUM}\n", text)
+    assert m and max(float(v) for v in m.groups()) < 1e-12, text
+    urdf = get_preset("urdf")
+    assert urdf.ft_filter_hz == 0 and not any(urdf.ft_bias) and urdf.ft_force_noise == 0  # its sensor reads the push exactly
+    m = re.search(rf"URDF arm: status ok, 2500 steps of 1 ms; x_c has yielded {NUM} mm \(f/k = {NUM} mm\)", text)
+    assert m and float(m.group(1)) == pytest.approx(static, abs=1e-3) and float(m.group(2)) == pytest.approx(static, abs=1e-3)
