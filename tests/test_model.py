@@ -162,7 +162,7 @@ def test_terms_rejects_bad_input(robot, q, dq, what):
 
 
 def test_unknown_robot_lists_known():
-    with pytest.raises(UnknownNameError, match="known: lwr4"):
+    with pytest.raises(UnknownNameError, match=r"unknown robot 'lwr5'; known: PATH\.urdf, lwr4, panda"):
         dqadmittance.robot("lwr5")
 
 
