@@ -55,7 +55,7 @@ def assert_every_table_scrolls(html: str, *, at_least: int = 1) -> int:
     parser.feed(html)
     parser.close()
     # the parser saw every <table of the text (none hidden in a comment or a script)
-    assert len(parser.tables) == len(re.findall(r"<table\b", html, re.I)) >= at_least, len(parser.tables)
+    assert len(parser.tables) == len(re.findall(r"<table\b", html, re.IGNORECASE)) >= at_least, len(parser.tables)
     for i, ancestors in enumerate(parser.tables):
         assert any(tag == "div" and "table-scroll" in classes for tag, classes in ancestors), (i, ancestors)
     rules = dict(re.findall(r"([^{}]+)\{([^{}]*)\}", parser.style))

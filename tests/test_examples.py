@@ -329,8 +329,10 @@ def _check_loop_section(text: str) -> None:
     """ControlLoop on the ideal plant: with no wrench the admittance's state y = vec6 log(x_c* x_d)
     is the closed-form free response y(0) (s2 e^(s1 t) - s1 e^(s2 t)) / (s2 - s1) (computed here,
     y(0) from dqrobotics' log of the model's poses); the arm tracks x_c and nears x_d."""
+    from dqrobotics import log as dq_log
+    from dqrobotics import vec6
+
     import dqadmittance as dqa
-    from dqrobotics import log as dq_log, vec6
 
     rows = re.findall(rf"t = {NUM} s: \|y\| = {NUM}, closed form {NUM} \(largest difference {NUM}\); d = {NUM}, "
                       rf"\|x - x_d\| = {NUM}, \|tau\| = {NUM} N m", text)
