@@ -2,6 +2,7 @@
 and grid points, common random numbers across points, one run over every point's store,
 resume after an interruption, refusal of a changed study, the CLI and the study report."""
 
+import html
 import json
 
 import numpy as np
@@ -9,6 +10,7 @@ import pandas as pd
 import pytest
 
 from dqadmittance.errors import ConfigError
+from dqadmittance.experiments.campaign import campaign_pairs
 from dqadmittance.experiments.executors import SerialExecutor
 from dqadmittance.experiments.store import ResultsStore
 from dqadmittance.experiments.study import (
@@ -163,13 +165,18 @@ def test_common_pairs_across_points_and_draw_keys_say_so():
 
 
 def test_shipped_studies_are_valid():
-    assert "robustness" in shipped_studies()
+    assert {"robustness", "dls", "friction_link"} <= set(shipped_studies())
     for name in shipped_studies():
-        defn = load_study_file(shipped_study_path(name), base_overrides={"campaign.trials_per_start": 1})  # few pairs to screen
+        defn = load_study_file(shipped_study_path(name))
         pts = study_points(defn)
-        assert pts[0].name == "base" and len(pts) > 1
+        assert len(pts) > 1 and len({p.id for p in pts}) == len(pts)
+        assert pts[0].name == "base" or defn.shape == "grid"
+        # no study runs the first draws of each start: all 30 pairs, or a seeded random subset of them
+        assert all(len(campaign_pairs(p.cfg)) == 30 for p in pts)
+        assert defn.pairs == "all" or (defn.pairs == "random" and defn.pairs_seed is not None)
         full = load_study_file(shipped_study_path(name), full=True)
         assert full.base["campaign.trials_per_start"] == 10 and full.base["campaign.duration"] == 75.0 and full.full
+        assert full.pairs == "all" and all(p.n_pairs == 30 for p in study_points(full))
     with pytest.raises(ConfigError, match="unknown study 'nope'"):
         shipped_study_path("nope")
 
@@ -268,6 +275,9 @@ def claim_metrics(log):
     out.update({m: 10.0 * wobble * (1.2 if ctrl == "tac" else 1.0) for m in ("total_u", "mean_u", "max_u")})
     out["cond_frac_improved"] = 1.0 if ctrl == "tac" else float("nan")
     out["cond_ratio_median"] = 0.5 * wobble if ctrl == "tac" else float("nan")
+    # the long-horizon error: the last 10 s as the whole trial's scaled; after 20 s: none (1 s trials)
+    out.update({m: 0.1 * _FACTOR[ctrl] * base * wobble for m in ("total_d_last_10s", "mean_d_last_10s", "max_d_last_10s")})
+    out.update({m: float("nan") for m in ("total_d_after_20s", "mean_d_after_20s")})
     return out
 
 
@@ -301,21 +311,59 @@ def test_study_report_has_a_figure_per_claim_group_and_parameter_and_the_verdict
     assert text.count("data:image/png;base64,") == len(groups) * 3
     assert "http://" not in text and "<script" not in text
     wide = pd.read_csv(rep / "verdicts.csv", index_col="claim")
-    assert list(wide.columns)[1:] == [p.label for p in study.points]
-    assert set(wide.drop(columns="description").to_numpy().ravel()) <= {"holds", "reverses", "undecided"}
+    labels = [p.label for p in study.points]
+    # each point's verdicts, then the number of pairs each rests on
+    assert list(wide.columns)[1:] == [c for lab in labels for c in (lab, f"{lab} pairs")]
+    verdicts = wide[labels]
+    assert set(verdicts.to_numpy().ravel()) <= {"holds", "reverses", "undecided"}
     # TIDFL's error is 3x: the claim holds at every point; the paper's TPID ≈ TAC holds too (ratio 1.01)
-    assert (wide.loc["err_total_d_tidfl>tpid"].iloc[1:] == "holds").all()
-    assert (wide.loc["err_total_d_tpid≈tac"].iloc[1:] == "holds").all()
-    assert (wide.loc["cond_ratio<1"].iloc[1:] == "holds").all()
+    assert (verdicts.loc["err_total_d_tidfl>tpid"] == "holds").all()
+    assert (verdicts.loc["err_total_d_tpid≈tac"] == "holds").all()
+    assert (verdicts.loc["cond_ratio<1"] == "holds").all()
     # TAC's control signal is 1.2x TPID's: "μ‖u‖ of TPID and TAC do not differ" reverses
-    assert (wide.loc["u_mean_u_tpid≈tac"].iloc[1:] == "reverses").all()
-    for name in ("claims_by_point", "claim_summary", "failures", "power", "points"):
+    assert (verdicts.loc["u_mean_u_tpid≈tac"] == "reverses").all()
+    # TPID diverges on 1 of the 9 pairs at every point: 8 complete pairs, 9 decided for the failure claims
+    n = wide[[f"{lab} pairs" for lab in labels]]
+    assert (n.loc["err_total_d_tidfl>tpid"] == 8).all() and (n.loc["fail_tac≤tpid"] == 9).all()
+    assert text.count("holds<span class='n'> 8/9</span>") >= len(labels)
+    # the long-horizon claims: the last 10 s judged (TIDFL 3x); after 20 s of 1 s trials: not judged, said why
+    assert (verdicts.loc["long_total_d_last_10s_tidfl>tpid"] == "holds").all()
+    assert (verdicts.loc["long_mean_d_after_20s_tidfl>tac"] == "undecided").all()
+    # with the failures included: TIDFL vs TAC keeps the pair TPID failed; TPID's failure ranks it worst
+    fi = pd.read_csv(rep / "verdicts_failures_included.csv", index_col="claim")
+    assert list(fi.columns) == list(wide.columns)
+    assert (fi[[f"{lab} pairs" for lab in labels]].loc["err_total_d_tidfl>tac"] == 9).all()
+    assert (fi[labels].loc["err_total_d_tidfl>tac"] == "holds").all()
+    claims = pd.read_csv(rep / "claims_by_point.csv")
+    assert set(claims["basis"]) == {"complete pairs", "failures included"}
+    lh = claims[claims["claim"] == "long_total_d_after_20s_tidfl>tpid"]
+    assert (lh["n_pairs"] == 0).all() and lh["note"].str.contains("too short").all()
+    for name in ("claims_by_point", "claim_summary", "failures", "power", "points", "controllers", "headline"):
         assert (rep / f"{name}.csv").is_file(), name
+    # per point and controller: every controller the configuration lists, failures and medians on the complete pairs
+    ctl = pd.read_csv(rep / "controllers.csv")
+    assert len(ctl) == 3 * len(labels) and set(ctl["controller"]) == {"tidfl", "tpid", "tac"}
+    assert ctl.groupby("controller")["failures"].sum().to_dict() == {"tac": 0, "tidfl": 0, "tpid": len(labels)}
+    assert (ctl["complete_pairs"] == 8).all() and ctl["median total_d_after_20s"].isna().all()
+    med = ctl.set_index(["point", "controller"])["median total_d_last_10s"]
+    for lab in labels:
+        assert med[(lab, "tidfl")] == pytest.approx(3 * med[(lab, "tpid")], rel=0.05)
+    # the findings are generated from headline.csv and failures.csv, and are in the page
+    from dqadmittance.analysis.study_report import study_findings
+
+    found = study_findings(pd.read_csv(rep / "headline.csv"), pd.read_csv(rep / "failures.csv"))
+    assert found and all(html.escape(t, quote=True) in text for t in found)
+    assert "TIDFL has a larger total error ∫d than TAC (err_total_d_tidfl>tac): holds at 3 of 3 points on the complete " \
+           "pairs, at 3 of 3 with the failures included." in found
+    # TPID's failure ranked worst: one large difference against "TIDFL > TPID" leaves it undecided at 9 pairs
+    assert "TIDFL has a larger total error ∫d than TPID (err_total_d_tidfl>tpid): holds at 3 of 3 points on the complete " \
+           "pairs, at 0 of 3 with the failures included; with the failures included: undecided at base, friction=0.5, " \
+           "armature=plant." in found
+    assert any(t.startswith("Failures (diverged / safety stop) at base: TIDFL 0 of 9, TPID 1 of 9, TAC 0 of 9") for t in found)
     fails = pd.read_csv(rep / "failures.csv")
     assert fails.groupby("controller")["diverged"].sum().to_dict() == {"tac": 0, "tidfl": 0, "tpid": len(study.points)}
     power = pd.read_csv(rep / "power.csv")
     assert set(power["metric"]) == {"total_d", "mean_d", "max_d"} and (power["n_paired"] >= 2).all()
-    claims = pd.read_csv(rep / "claims_by_point.csv")
     assert set(claims["point_id"]) == {p.id for p in study.points}
 
 
@@ -333,10 +381,12 @@ def test_cli_sweep_errors(tmp_path, capsys):
     assert rc == 2 and "unknown study 'nope'" in capsys.readouterr().err
     rc = cli.main(["sweep", "--grid", "campaign.sigma=0.3,0.4", "--set", "campaign.duration=-1", "--dry-run"])
     assert rc == 2 and "campaign.duration" in capsys.readouterr().err
-    rc = cli.main(["sweep", "--study", "robustness", "--set", "campaign.trials_per_start=1", "--dry-run",
-                   "--out", str(tmp_path / "dry")])
+    rc = cli.main(["sweep", "--study", "robustness", "--dry-run", "--out", str(tmp_path / "dry")])
     out = capsys.readouterr().out
-    assert rc == 0 and "study robustness: 21 points" in out and "(= paper-like)" in out and "Ts = 1 ms" in out
+    assert rc == 0 and "study robustness: 21 points, 945 trials" in out and "(= paper-like)" in out and "Ts = 1 ms" in out
+    assert "pairs: a seeded random subset: 15 of the campaign's 30 pairs drawn without replacement (pairs_seed = 1)" in out
+    rc = cli.main(["sweep", "--study", "robustness", "--set", "campaign.trials_per_start=1", "--dry-run"])
+    assert rc == 2 and "pairs_count = 15 but the campaign has only 3 pairs" in capsys.readouterr().err
     assert not (tmp_path / "dry").exists()  # a dry run writes nothing
 
 
@@ -370,3 +420,81 @@ def test_cli_sweep_runs_a_tiny_real_study_and_resumes(tmp_path, capsys):
     assert cli.main(changed) == 2
     err = capsys.readouterr().err
     assert "holds another study" in err and "parameters.link_scale.values" in err
+
+
+# ----------------------------------------------------------------------------- which pairs a study runs
+
+
+def _random(count=4, seed=7, **base):
+    return build_definition({
+        "study": {"name": "r", "pairs": "random", "pairs_count": count, "pairs_seed": seed},
+        "base": {**BASE, "campaign.trials_per_start": 3, **base},
+        "parameter": [{"name": "link_scale", "keys": ["sim.testbed.link_scale"], "values": [1.0, 1.3]}],
+    })
+
+
+def test_a_study_runs_a_seeded_random_subset_of_the_pairs_the_same_at_every_point():
+    from dqadmittance.experiments.study import select_pairs
+
+    defn = _random()
+    pts = study_points(defn)
+    every = campaign_pairs(pts[0].cfg)
+    assert len(every) == 9
+    chosen = [q.index for q in pts[0].pairs]
+    rng = np.random.default_rng(np.random.SeedSequence([7, 0x5E1EC7]))
+    assert chosen == sorted(rng.choice(9, size=4, replace=False).tolist())  # the draw, in campaign order
+    assert [q.index for q in select_pairs(every, 4, 7)] == chosen
+    for p in pts:  # common random numbers: the same pairs (label, q_d, noise seed) at every point, all shared
+        assert [q.index for q in p.pairs] == chosen and p.pairs_shared == 4 and p.pairs_note == ""
+        assert [r.id.split("-", 1)[1] for r in p.requests()][::3] == [q.label for q in p.pairs]
+        assert p.pairs == [every[i] for i in chosen]
+    # a pair's chance does not depend on its start or draw: over many seeds every pair is chosen 4/9 of the time
+    counts = np.zeros(9)
+    for seed in range(3000):
+        counts[[q.index for q in select_pairs(every, 4, seed)]] += 1
+    assert np.allclose(counts / 3000, 4 / 9, atol=0.035)
+    # another seed is another subset; "all" is every pair
+    assert [q.index for q in study_points(_random(seed=8))[0].pairs] != chosen
+    assert study_points(tiny())[0].n_pairs == 3
+
+
+def test_the_pairs_selection_is_validated_part_of_the_definition_and_full_runs_every_pair(tmp_path):
+    for head, words in [({"pairs": "first"}, "study.pairs = 'first' is not allowed"),
+                        ({"pairs": "random", "pairs_seed": 1}, "study.pairs_count = None"),
+                        ({"pairs": "random", "pairs_count": 1, "pairs_seed": 1}, "integer >= 2"),
+                        ({"pairs": "random", "pairs_count": 3}, "study.pairs_seed = None"),
+                        ({"pairs": "random", "pairs_count": 3, "pairs_seed": True}, "study.pairs_seed = True"),
+                        ({"pairs_count": 3}, "applies to pairs = 'random' only"),
+                        ({"pairs": "random", "pairs_count": 10, "pairs_seed": 1}, "pairs_count = 10 but the campaign has only 9")]:
+        with pytest.raises(ConfigError, match=words.replace("(", r"\(").replace(")", r"\)")):
+            study_points(build_definition({"study": {"name": "v", **head}, "base": {**BASE, "campaign.trials_per_start": 3},
+                                           "parameter": [{"keys": ["campaign.sigma"], "values": [0.4]}]}))
+    study = open_study(_random(), tmp_path / "s")
+    manifest = json.loads((tmp_path / "s" / "study.json").read_text())
+    assert manifest["definition"]["pairs"] == {"selection": "random", "count": 4, "seed": 7}
+    assert manifest["points"][0]["pairs"] == [q.label for q in study.points[0].pairs]
+    again = load_study_file(tmp_path / "s" / "study.toml")  # the resolved file keeps the selection
+    assert again.to_dict() == _random().to_dict()
+    with pytest.raises(ConfigError, match=r"pairs.seed: stored 7, requested 8"):
+        open_study(_random(seed=8), tmp_path / "s")
+    # a study of all pairs has the definition it had before the selection existed
+    assert "pairs" not in tiny().to_dict()
+    full = build_definition({"study": {"name": "r", "pairs": "random", "pairs_count": 4, "pairs_seed": 7},
+                             "base": dict(BASE), "parameter": [{"keys": ["sim.testbed.link_scale"], "values": [1.3]}]},
+                            full=True)
+    assert full.pairs == "all" and all(p.n_pairs == 30 for p in study_points(full))
+
+
+def test_the_shipped_robustness_study_draws_15_of_the_30_pairs_and_names_the_armature_0_point():
+    defn = load_study_file(shipped_study_path("robustness"))
+    assert (defn.pairs, defn.pairs_count, defn.pairs_seed) == ("random", 15, 1)
+    pts = study_points(defn)
+    assert all(p.n_pairs == 15 for p in pts) and len({tuple(q.index for q in p.pairs) for p in pts}) == 1
+    idx = [q.index for q in pts[0].pairs]
+    assert idx != list(range(0, 5)) + list(range(10, 15)) + list(range(20, 25))  # not the first 5 draws per start
+    assert {q.start for q in pts[0].pairs} == {0, 1, 2}
+    # "paper-like" is a second name of the point controller_armature = 0, not another corner
+    arm0 = next(p for p in pts if p.name == "controller_armature=0")
+    assert arm0.aliases == ["paper-like"] and arm0.label == "controller_armature=0 (= paper-like)"
+    assert "paper-like" not in [p.name for p in pts]
+    assert "corner" not in defn.description

@@ -6,8 +6,15 @@ are judged on that point's campaign with :func:`dqadmittance.analysis.claims.eva
 there; the same bootstrap seed at every point).  The report (``OUT/report/study.html``,
 self-contained: PNG figures embedded, inline CSS, no scripts) shows
 
-* the verdict of every claim at every point (``verdicts.csv``) and, per claim, the points
-  where it holds, reverses or stays undecided (``claim_summary.csv``);
+* findings in words, generated from the tables (:func:`study_findings`);
+* the verdict of every claim at every point with the number of pairs it rests on beside it
+  (``verdicts.csv``), on the complete pairs and again with the failures included
+  (:func:`dqadmittance.analysis.claims.evaluate_claims_failures_included`:
+  ``verdicts_failures_included.csv``), and, per claim, the points where it holds, reverses or
+  stays undecided (``claim_summary.csv``, both bases);
+* the long-horizon error claims (added, not the paper's: :data:`LONG_HORIZON_CLAIMS`, on the
+  error in the last 10 s and after 20 s of a trial) and, per point and controller, the failures
+  and the median whole-trial and long-horizon errors on the complete pairs (``controllers.csv``);
 * per claim group (error TIDFL vs TPID, TIDFL vs TAC, TPID vs TAC; control signal of
   Table 4; cond(M + D̄) < cond(M); failures) and per swept parameter one figure: the effect
   with its confidence interval against the parameter's value, one panel per claim, markers
@@ -37,10 +44,13 @@ from ..errors import DQAdmittanceError, InvalidInputError
 
 __all__ = [
     "CLAIM_GROUPS",
+    "LONG_HORIZON_CLAIMS",
     "claim_group",
+    "controller_table",
     "evaluate_points",
     "failure_counts",
     "power_table",
+    "study_findings",
     "verdict_table",
     "write_study_report",
 ]
@@ -50,6 +60,7 @@ CLAIM_GROUPS: tuple[tuple[str, str], ...] = (
     ("error_tidfl_tpid", "Error: TIDFL vs TPID (Table 3)"),
     ("error_tidfl_tac", "Error: TIDFL vs TAC (Table 3)"),
     ("error_tpid_tac", "Error: TPID vs TAC (Table 3, 'statistically equivalent')"),
+    ("error_long", "Error at long horizon: the last 10 s, after 20 s (added claims, not the paper's)"),
     ("control", "Control signal (Table 4, Figs. 10)"),
     ("conditioning", "TAC: cond(M + D̄) < cond(M) (Sec. 5.3.2, Fig. 8)"),
     ("failures", "Failure counts (diverged / safety stop; not tested in the paper)"),
@@ -64,6 +75,8 @@ _POINT_COLS = ["point_id", "point", "role"]
 def claim_group(row: Mapping[str, Any]) -> str:
     """The group of a claim row of ``evaluate_claims`` (see :data:`CLAIM_GROUPS`)."""
     claim = str(row.get("claim", ""))
+    if claim.startswith("long_"):
+        return "error_long"
     if claim.startswith("err_"):
         pair = tuple(sorted((str(row.get("a")), str(row.get("b")))))
         return {("tidfl", "tpid"): "error_tidfl_tpid", ("tac", "tidfl"): "error_tidfl_tac",
@@ -81,14 +94,66 @@ def claim_group(row: Mapping[str, Any]) -> str:
 # evaluation
 
 
-def evaluate_points(study, *, seed: int | None = None, n_boot: int = 2000, alpha: float = 0.05) -> pd.DataFrame:
-    """``evaluate_claims`` at every point with finished trials: one row per (point, claim),
-    with ``point_id, point, role``, a ``value:<parameter>`` column per parameter (the point's
-    coordinate, or empty) and ``group``.  ``seed`` (default: the study's base seed) seeds the
-    bootstrap identically at every point."""
-    from ..experiments.study import point_frames
-    from .claims import evaluate_claims
+def _long_horizon_claims() -> tuple:
+    from .claims import Claim
 
+    out = []
+    words = {"total_d_last_10s": "∫d in the last 10 s", "mean_d_last_10s": "μ(d) in the last 10 s",
+             "total_d_after_20s": "∫d after t = 20 s", "mean_d_after_20s": "μ(d) after t = 20 s"}
+    for m, w in words.items():
+        for b in ("tpid", "tac"):
+            out.append(Claim(f"long_{m}_tidfl>{b}", f"TIDFL has a larger {w} than {b.upper()}", m, "tidfl", b, "a > b",
+                             "added: Table 3's claim at long horizon"))
+        out.append(Claim(f"long_{m}_tpid≈tac", f"TPID and TAC are equivalent in {w}", m, "tpid", "tac", "a ≈ b",
+                         "added: Table 3's claim at long horizon"))
+    return tuple(out)
+
+
+#: Table 3's error claims on the long-horizon metrics (:data:`dqadmittance.analysis.metrics.
+#: LONG_HORIZON_METRICS`): added, not the paper's; judged apart from the paper's claims (a metric
+#: a 20 s trial cannot have, after 20 s, must not make every pair incomplete)
+LONG_HORIZON_CLAIMS = _long_horizon_claims()
+#: the two bases every claim is judged on (:mod:`dqadmittance.analysis.claims`)
+BASES = ("complete pairs", "failures included")
+
+
+def _judge(df: pd.DataFrame, basis: str, **kw) -> pd.DataFrame:
+    """The paper's claims and the long-horizon ones on one point's frame, on ``basis``."""
+    from .claims import CLAIMS, evaluate_claims, evaluate_claims_failures_included
+
+    fn = evaluate_claims if basis == BASES[0] else evaluate_claims_failures_included
+    parts = [fn(df, claims=CLAIMS, **kw)]
+    for metric in dict.fromkeys(c.metric for c in LONG_HORIZON_CLAIMS):
+        mine = [c for c in LONG_HORIZON_CLAIMS if c.metric == metric]
+        vals = pd.to_numeric(df[metric], errors="coerce") if metric in df.columns else pd.Series(dtype=float)
+        if not np.isfinite(vals.to_numpy(float)).any():  # e.g. "after 20 s" of 20 s trials: not judged
+            parts.append(pd.DataFrame([{"claim": c.claim, "description": c.description, "metric": c.metric, "a": c.a,
+                                        "b": c.b, "direction": c.direction, "source": c.source, "n_pairs": 0,
+                                        "verdict": "undecided",
+                                        "note": f"no trial has {metric} (the trials are too short for the window)"}
+                                       for c in mine]))
+            continue
+        parts.append(fn(df, claims=mine, **kw))  # (complete pairs: on this metric only)
+    out = pd.concat(parts, ignore_index=True)
+    out["note"] = out["note"].fillna("")
+    out["basis"] = basis
+    return out
+
+
+def evaluate_points(study, *, seed: int | None = None, n_boot: int = 2000, alpha: float = 0.05,
+                    basis: str = "complete pairs") -> pd.DataFrame:
+    """The claims at every point with finished trials: one row per (point, claim), with
+    ``point_id, point, role``, a ``value:<parameter>`` column per parameter (the point's
+    coordinate, or empty), ``group``, ``basis`` and ``pairs_at_point`` (the point's pairs).
+    ``basis``: ``"complete pairs"`` (:func:`~dqadmittance.analysis.claims.evaluate_claims`) or
+    ``"failures included"`` (:func:`~dqadmittance.analysis.claims.evaluate_claims_failures_included`);
+    the paper's claims (:data:`~dqadmittance.analysis.claims.CLAIMS`) and
+    :data:`LONG_HORIZON_CLAIMS`.  ``seed`` (default: the study's base seed) seeds the bootstrap
+    identically at every point."""
+    from ..experiments.study import point_frames
+
+    if basis not in BASES:
+        raise InvalidInputError(f"basis must be one of {BASES}, got {basis!r}")
     seed = study.base_config.seed if seed is None else int(seed)
     frames = point_frames(study)
     rows = []
@@ -96,7 +161,8 @@ def evaluate_points(study, *, seed: int | None = None, n_boot: int = 2000, alpha
         if p.id not in frames:
             continue
         df = frames[p.id]
-        ev = evaluate_claims(df, seed=seed, n_boot=n_boot, alpha=alpha)
+        ev = _judge(df, basis, seed=seed, n_boot=n_boot, alpha=alpha)
+        ev["pairs_at_point"] = p.n_pairs
         ev.insert(0, "role", p.role)
         ev.insert(0, "point", p.label)
         ev.insert(0, "point_id", p.id)
@@ -110,23 +176,38 @@ def evaluate_points(study, *, seed: int | None = None, n_boot: int = 2000, alpha
     return out
 
 
+#: the column beside a point's verdicts in :func:`verdict_table`: the pairs each verdict rests on
+PAIRS_SUFFIX = " pairs"
+
+
 def verdict_table(claims: pd.DataFrame, study) -> pd.DataFrame:
-    """Claims × points: the verdict of each claim at each point (columns in study order)."""
+    """Claims × points: the verdict of each claim at each point (columns in study order), each
+    point's column followed by ``"<point> pairs"``: the number of pairs (complete pairs, or
+    decided pairs with the failures included; TAC trials for the conditioning claims) the
+    verdict rests on."""
     order = [p.label for p in study.points if p.label in set(claims["point"])]
-    wide = claims.pivot(index="claim", columns="point", values="verdict").reindex(columns=order)
     corder = list(dict.fromkeys(claims["claim"]))
-    wide = wide.reindex(corder)
+    wide = claims.pivot(index="claim", columns="point", values="verdict").reindex(columns=order).reindex(corder)
+    n = claims.pivot(index="claim", columns="point", values="n_pairs").reindex(columns=order).reindex(corder)
+    out = pd.DataFrame(index=wide.index)
     desc = claims.drop_duplicates("claim").set_index("claim")["description"]
-    wide.insert(0, "description", desc.reindex(wide.index))
-    wide.index.name = "claim"
-    return wide
+    out["description"] = desc.reindex(wide.index)
+    for label in order:
+        out[label] = wide[label]
+        out[label + PAIRS_SUFFIX] = pd.to_numeric(n[label], errors="coerce").astype("Int64")
+    out.index.name = "claim"
+    return out
 
 
 def claim_summary(claims: pd.DataFrame) -> pd.DataFrame:
-    """Per claim: how many points it holds / reverses / stays undecided at, and where."""
+    """Per claim (and basis, where ``claims`` has one): how many points it holds / reverses /
+    stays undecided at, and where; and the fewest pairs a verdict rests on."""
     rows = []
-    for claim, g in claims.groupby("claim", sort=False):
-        row = {"claim": claim, "description": g["description"].iloc[0], "points": len(g)}
+    keys = ["basis", "claim"] if "basis" in claims.columns else ["claim"]
+    for key, g in claims.groupby(keys, sort=False):
+        claim = key[-1] if isinstance(key, tuple) else key
+        row = {**({"basis": key[0]} if len(keys) == 2 else {}), "claim": claim, "description": g["description"].iloc[0],
+               "points": len(g), "fewest pairs": int(pd.to_numeric(g["n_pairs"], errors="coerce").fillna(0).min())}
         for v in ("holds", "reverses", "undecided"):
             sel = g[g["verdict"] == v]
             row[v] = len(sel)
@@ -152,6 +233,133 @@ def failure_counts(study) -> pd.DataFrame:
     out = pd.concat(rows, ignore_index=True) if rows else pd.DataFrame()
     if "fault_injected" in out.columns:  # a point without injected faults has none
         out["fault_injected"] = out["fault_injected"].fillna(0).astype(int)
+    return out
+
+
+def controller_table(study) -> pd.DataFrame:
+    """Per point and controller (every controller the point's configuration lists): pairs,
+    ok trials, failures (diverged / safety stop), the complete pairs, and the medians over the
+    complete pairs (the same pairs for every controller) of the whole-trial error and control
+    effort and of the long-horizon error (empty where the trials are too short for a window)."""
+    from ..experiments.study import point_frames
+    from .claims import FAILURE_STATUSES, complete_pairs
+    from .metrics import LONG_HORIZON_METRICS, METRIC_NAMES
+
+    frames = point_frames(study)
+    cols = ["total_d", "mean_d", "max_d", "total_u", *LONG_HORIZON_METRICS]
+    rows = []
+    for p in study.points:
+        if p.id not in frames:
+            continue
+        df = frames[p.id]
+        ctrls = tuple(p.cfg.campaign.controllers)
+        cp, _ = complete_pairs(df, [m for m in METRIC_NAMES if m in df.columns], controllers=ctrls)
+        n_cp = int(cp["pair"].nunique()) if len(cp) else 0
+        for c in ctrls:
+            g = df[df["controller"].astype(str).str.lower() == c]
+            row = {"point": p.label, "controller": c, "pairs": p.n_pairs, "ok": int((g["status"] == "ok").sum()),
+                   "failures": int(g["status"].isin(FAILURE_STATUSES).sum()), "complete_pairs": n_cp}
+            gc = cp[cp["controller"] == c] if len(cp) else cp
+            for m in cols:
+                v = pd.to_numeric(gc[m], errors="coerce").to_numpy(float) if m in gc.columns else np.array([])
+                v = v[np.isfinite(v)]
+                row[f"median {m}"] = float(np.median(v)) if v.size else math.nan
+            rows.append(row)
+    return pd.DataFrame(rows)
+
+
+#: the claims :func:`study_findings` puts in words (where the study has them)
+HEADLINE_CLAIMS: tuple[str, ...] = (
+    "err_total_d_tidfl>tpid", "err_total_d_tidfl>tac", "err_total_d_tpid≈tac", "long_total_d_last_10s_tidfl>tpid",
+    "long_total_d_last_10s_tidfl>tac", "cond_always_smaller", "fail_tac≤tidfl", "fail_tac≤tpid",
+)
+_HEADLINE_COLS = ["basis", "point", "role", "claim", "description", "direction", "verdict", "n_pairs", "pairs_at_point",
+                  "effect", "ci_low", "ci_high"]
+#: a list of points is written out up to this many; more are counted
+_LIST_AT_MOST = 6
+
+
+def headline_table(claims: pd.DataFrame) -> pd.DataFrame:
+    """The rows of :data:`HEADLINE_CLAIMS` of both bases (``headline.csv``): what
+    :func:`study_findings` reads."""
+    sel = claims[claims["claim"].isin(HEADLINE_CLAIMS)]
+    return sel.reindex(columns=_HEADLINE_COLS).reset_index(drop=True)
+
+
+def _fmt(v: Any) -> str:
+    try:
+        x = float(v)
+    except (TypeError, ValueError):
+        return "–"
+    if x != x:
+        return "–"
+    if math.isinf(x):
+        return "∞" if x > 0 else "−∞"
+    text = f"{x:.2f}" if abs(x) >= 0.1 or x == 0 else f"{x:.2g}"
+    return "0.00" if text in ("-0.00", "-0") else text
+
+
+def _effect_text(r: Mapping[str, Any]) -> str:
+    lo, hi = _fmt(r["ci_low"]), _fmt(r["ci_high"])
+    what = "rate difference " if str(r["direction"]) == "a ≤ b" else ("smallest fraction " if str(r["direction"]) == "= 1" else "ratio ")
+    ci = f", CI {lo}–{hi}" if lo != "–" and hi != "–" else ""
+    return f"{what}{_fmt(r['effect'])}{ci}, {int(r['n_pairs'])} of {int(r['pairs_at_point'])} pairs"
+
+
+def study_findings(headline: pd.DataFrame, failures: pd.DataFrame) -> list[str]:
+    """Findings in words, generated from the study's tables only (``headline.csv``:
+    :func:`headline_table`, ``failures.csv``: :func:`failure_counts`), so that no sentence says
+    more than its table: per headline claim the points where it holds on the complete pairs and
+    with the failures included, the points where it does not (effect, 95 % interval and the
+    pairs the verdict rests on, up to six points; more are counted), and the failures at the
+    base point and the most per controller."""
+    out = []
+    if not len(headline):
+        return out
+    n_points = headline.loc[headline["basis"] == "complete pairs", "point"].nunique()
+    for claim in HEADLINE_CLAIMS:
+        cp = headline[(headline["claim"] == claim) & (headline["basis"] == "complete pairs")]
+        fi = headline[(headline["claim"] == claim) & (headline["basis"] == "failures included")]
+        if not len(cp):
+            continue
+        desc = str(cp["description"].iloc[0])
+        holds = int((cp["verdict"] == "holds").sum())
+        parts = [f"{desc} ({claim}): holds at {holds} of {len(cp)} points on the complete pairs"
+                 + (f", at {int((fi['verdict'] == 'holds').sum())} of {len(fi)} with the failures included" if len(fi) else "")]
+        for verdict in ("reverses", "undecided"):
+            sel = cp[cp["verdict"] == verdict]
+            if not len(sel):
+                continue
+            if len(sel) <= _LIST_AT_MOST:
+                parts.append(f"{verdict} at " + "; ".join(f"{r['point']} ({_effect_text(r)})" for _, r in sel.iterrows()))
+            else:
+                parts.append(f"{verdict} at {len(sel)} points")
+        if len(fi):
+            was = dict(zip(cp["point"], cp["verdict"]))
+            changed: dict[str, list[str]] = {}
+            for pt, v in zip(fi["point"], fi["verdict"]):
+                if pt in was and was[pt] != v:
+                    changed.setdefault(str(v), []).append(str(pt))
+            n_changed = sum(map(len, changed.values()))
+            if n_changed and n_changed <= _LIST_AT_MOST:
+                parts.append("with the failures included: " + "; ".join(f"{v} at {', '.join(pts)}" for v, pts in changed.items()))
+            elif n_changed:
+                parts.append(f"with the failures included the verdict differs at {n_changed} points")
+        out.append("; ".join(parts) + ".")
+    if len(failures) and {"point", "controller", "failures", "trials"} <= set(failures.columns):
+        f = failures.copy()
+        base = f[f["point"] == f["point"].iloc[0]]
+        text = (f"Failures (diverged / safety stop) at {base['point'].iloc[0]}: "
+                + ", ".join(f"{str(r['controller']).upper()} {int(r['failures'])} of {int(r['trials'])}" for _, r in base.iterrows()))
+        most = []
+        for c, g in f.groupby("controller", sort=False):
+            top = g[g["failures"] == g["failures"].max()]
+            if int(top["failures"].iloc[0]) > 0:
+                where = ", ".join(top["point"].astype(str)) if len(top) <= _LIST_AT_MOST else f"{len(top)} points"
+                most.append(f"{str(c).upper()} {int(top['failures'].iloc[0])} of {int(top['trials'].iloc[0])} at {where}")
+        out.append(text + (f"; the most: {'; '.join(most)}." if most else "; none at any point."))
+    if n_points:
+        out.insert(0, f"{n_points} points.")
     return out
 
 
@@ -430,7 +638,7 @@ padding-bottom:.2em;margin-top:2em}h3{font-size:1.1em}
 table{border-collapse:collapse;margin:.5em 0 1.5em 0;font-size:.8em}th,td{border:1px solid #bbb;padding:.2em .45em;
 text-align:right}th{background:#f0f0f0}td.txt,th.txt{text-align:left}caption{caption-side:top;text-align:left;
 font-weight:600;padding:.3em 0}td.holds{background:#e3f4e6;color:#1a7f37}td.reverses{background:#fde4e4;color:#c62828;
-font-weight:600}td.undecided{color:#777}figure{margin:1em 0}figure img{max-width:100%;border:1px solid #ddd}
+font-weight:600}td.undecided{color:#777}span.n{color:#555;font-size:.85em}figure{margin:1em 0}figure img{max-width:100%;border:1px solid #ddd}
 figcaption{font-size:.85em;color:#555}pre{background:#f7f7f7;border:1px solid #ddd;padding:.8em;overflow:auto;font-size:.8em}
 """
 
@@ -439,10 +647,14 @@ def _e(s: Any) -> str:
     return html.escape(str(s), quote=True)
 
 
-def _verdict_html(wide: pd.DataFrame) -> str:
-    cols = list(wide.columns)
-    out = ["<div class='table-scroll'><table><caption>Verdict of each claim (rows) at each point (columns): holds / reverses / undecided "
-           "(rule: dqadmittance.analysis.claims)</caption><thead><tr><th class='txt'>claim</th>"]
+def _verdict_html(wide: pd.DataFrame, pairs_at: Mapping[str, int] | None = None, caption: str = "") -> str:
+    """The verdict table (:func:`verdict_table`): each cell the verdict and ``n/N``, the pairs it
+    rests on of the point's pairs."""
+    pairs_at = pairs_at or {}
+    cols = [c for c in wide.columns if not str(c).endswith(PAIRS_SUFFIX)]
+    caption = caption or ("Verdict of each claim (rows) at each point (columns): holds / reverses / undecided "
+                          "(rule: dqadmittance.analysis.claims), and n/N: the verdict rests on n of the point's N pairs")
+    out = [f"<div class='table-scroll'><table><caption>{_e(caption)}</caption><thead><tr><th class='txt'>claim</th>"]
     out += [f"<th class='txt'>{_e(c)}</th>" for c in cols] + ["</tr></thead><tbody>"]
     for claim, row in wide.iterrows():
         cells = [f"<th class='txt'>{_e(claim)}</th>"]
@@ -451,7 +663,9 @@ def _verdict_html(wide: pd.DataFrame) -> str:
             if c == "description":
                 cells.append(f"<td class='txt'>{_e(v)}</td>")
             elif isinstance(v, str):
-                cells.append(f"<td class='txt {_e(v)}'>{_e(v)}</td>")
+                n = row.get(c + PAIRS_SUFFIX)
+                frac = "" if n is None or pd.isna(n) else f" {int(n)}/{pairs_at[c]}" if c in pairs_at else f" ({int(n)})"
+                cells.append(f"<td class='txt {_e(v)}'>{_e(v)}<span class='n'>{_e(frac)}</span></td>")
             else:
                 cells.append("<td class='txt'>–</td>")
         out.append("<tr>" + "".join(cells) + "</tr>")
@@ -492,10 +706,16 @@ def write_study_report(
     out = Path(out_dir)
     fig_dir = out / "figures"
     out.mkdir(parents=True, exist_ok=True)
-    claims = evaluate_points(study, n_boot=n_boot, alpha=alpha)
-    wide = verdict_table(claims, study)
+    cp = evaluate_points(study, n_boot=n_boot, alpha=alpha)
+    fi = evaluate_points(study, n_boot=n_boot, alpha=alpha, basis="failures included")
+    claims = pd.concat([cp, fi], ignore_index=True)
+    wide = verdict_table(cp, study)
+    wide_fi = verdict_table(fi, study)
     summary = claim_summary(claims)
     fails = failure_counts(study)
+    per_controller = controller_table(study)
+    headline = headline_table(claims)
+    findings = study_findings(headline, fails)
     base = next((p for p in study.points if p.role == "base"), None)
     power = pd.DataFrame()
     if base is not None:
@@ -504,13 +724,17 @@ def write_study_report(
         frames = point_frames(study)
         if base.id in frames:
             power = power_table(frames[base.id], alpha=alpha)
-    tables = {"claims_by_point": claims, "verdicts": wide, "claim_summary": summary, "failures": fails, "power": power}
+    tables = {"claims_by_point": claims, "verdicts": wide, "verdicts_failures_included": wide_fi, "claim_summary": summary,
+              "failures": fails, "power": power, "controllers": per_controller, "headline": headline}
     for name, df in tables.items():
         if len(df):
-            atomic_write(out / f"{name}.csv", lambda tmp, df=df, name=name: df.to_csv(tmp, index=(name == "verdicts")))
+            atomic_write(out / f"{name}.csv", lambda tmp, df=df, name=name: df.to_csv(tmp, index=name.startswith("verdicts")))
 
-    figs = parameter_figures(claims, study, fig_dir)
-    forests = forest_figures(claims, study, fig_dir)
+    # figures: the complete-pairs effects, of the claims with an effect somewhere
+    drawn = cp[cp.groupby("claim")["effect"].transform(lambda v: bool(np.isfinite(pd.to_numeric(v, errors="coerce")).any()))]
+    figs = parameter_figures(drawn, study, fig_dir)
+    forests = forest_figures(drawn, study, fig_dir)
+    pairs_at = {p.label: p.n_pairs for p in study.points}
     defn = study.definition
     body = [f"<h1>Study {_e(defn.name)}: where do the paper's claims hold?</h1>"]
     if defn.description:
@@ -519,20 +743,42 @@ def write_study_report(
     bc = study.base_config
     body.append(f"<li>{len(study.points)} points ({_e(defn.shape)}), each a free-motion campaign; "
                 f"base: {_e(json.dumps(dict(defn.base)) if defn.base else 'the defaults')}.</li>")
+    from ..experiments.campaign import campaign_pairs
+
+    n_all = len(campaign_pairs(bc))
+    n_run = study.points[0].n_pairs if study.points else 0
     body.append(f"<li>Trials: {bc.campaign.duration:g} s each (study setting; the paper: 75 s), "
-                f"{len(bc.campaign.q0) * bc.campaign.trials_per_start} pairs per point at the base"
+                f"{n_run} pairs per point at the base: {_e(defn.pairs_text(n_all))}"
                 f"{' (the paper-sized --full study)' if defn.full else ''}; Ts and everything else as the point sets.</li>")
     body.append("<li>Common random numbers: every point uses the base's pairs (q0, q_d) and plant-noise seeds, "
                 "unless it changes a draw key; then its pairs differ (listed under Notes).</li>")
     body.append(f"<li>Verdicts per point: dqadmittance.analysis.claims.evaluate_claims (paired, complete pairs, "
-                f"Holm over the three comparisons of a metric, α = {alpha}, {n_boot} bootstrap resamples, seed {bc.seed}).</li>")
+                f"Holm over the three comparisons of a metric, α = {alpha}, {n_boot} bootstrap resamples, seed {bc.seed}); "
+                "and every claim again with the failures included (evaluate_claims_failures_included: a failed trial "
+                "ranked worst, on every pair both controllers decided), so that the complete-pairs rule cannot hide "
+                "the controller that fails.</li>")
     body.append("</ul>")
     for n in defn.notes:
         body.append(f"<p>{_e(n)}</p>")
 
+    body.append("<h2>Findings</h2>")
+    body.append("<p>Generated from the tables of this report (headline.csv, failures.csv); nothing here says more "
+                "than they do.</p>")
+    body.append("<ul>" + "".join(f"<li>{_e(t)}</li>" for t in findings) + "</ul>")
+
     body.append("<h2>Verdicts</h2>")
-    body.append(_verdict_html(wide))
-    body.append(_table(summary, "Per claim: the points where it holds, reverses or stays undecided"))
+    body.append(_verdict_html(wide, pairs_at, "Verdict of each claim (rows) at each point (columns) on the complete pairs "
+                              "(every controller finished): holds / reverses / undecided (rule: dqadmittance.analysis.claims); "
+                              "n/N: the verdict rests on n of the point's N pairs (TAC trials for the conditioning claims; "
+                              "decided pairs for the failure claims)"))
+    body.append(_verdict_html(wide_fi, pairs_at, "The same claims with the failures included: a failed trial ranked worst, "
+                              "on every pair where both controllers have a decided outcome; the conditioning claims on every "
+                              "finished TAC trial; n/N as above"))
+    body.append(_table(summary, "Per claim and basis: the points where it holds, reverses or stays undecided, and the "
+                                "fewest pairs a verdict rests on"))
+    if len(per_controller):
+        body.append(_table(per_controller, "Per point and controller: failures, and the medians over the complete pairs "
+                                           "of the whole-trial and the long-horizon error (last 10 s; after 20 s) and ∫‖u‖"))
 
     body.append("<h2>Effects against each parameter</h2>")
     body.append("<p>Effect (a/b: the median per-pair ratio; failures: the difference in failure rate; conditioning: "

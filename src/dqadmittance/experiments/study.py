@@ -11,6 +11,13 @@ A *study* is a base configuration plus a set of points; every point is a free-mo
 
 Explicit ``[[point]]`` entries are added to either shape (e.g. a corner of the space).
 
+Pairs.  By default (``pairs = "all"``) every point runs all of its campaign's pairs.  With
+``pairs = "random"`` each point runs a seeded random subset of ``pairs_count`` of them,
+drawn without replacement by ``pairs_seed`` (:func:`select_pairs`; the same indices at every
+point with as many pairs, so the points keep common random numbers) — never the first draws of
+each start, which are no random subset of the campaign.  Both keys are part of the definition
+(a changed seed is another study); ``--full`` runs every pair.
+
 A *parameter* is one or more dotted configuration keys set together (``keys``), with a list
 of ``values``: each value goes to every key, or, with ``per_key = true``, each value is a list
 with one entry per key.  Any validated key of :mod:`.config` may be swept, including the
@@ -23,10 +30,13 @@ Study file (TOML)::
     name = "robustness"
     description = "..."
     shape = "one-at-a-time"          # or "grid"
+    pairs = "random"                 # or "all" (default): which of the campaign's pairs run
+    pairs_count = 15                 # pairs = "random": how many, drawn without replacement
+    pairs_seed = 1                   # pairs = "random": the seed of that draw
 
     [base]                           # configuration keys of every point (usual layout)
     campaign.duration = 20.0
-    campaign.trials_per_start = 4
+    campaign.trials_per_start = 10   # the campaign's 30 pairs; 15 of them run (pairs_count)
 
     [full]                           # what --full changes (default: 30 pairs, 75 s)
     campaign.duration = 75.0
@@ -148,10 +158,13 @@ class StudyDefinition:
     points: tuple[tuple[str, Mapping[str, Any], str], ...] = ()  # (name, overrides, description)
     full: bool = False
     notes: tuple[str, ...] = ()
+    pairs: str = "all"  # "all" or "random" (module docstring)
+    pairs_count: int | None = None
+    pairs_seed: int | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able; equal for equal studies (compared on reopen)."""
-        return {
+        out = {
             "name": self.name,
             "description": self.description,
             "shape": self.shape,
@@ -160,6 +173,17 @@ class StudyDefinition:
             "parameters": {p.name: p.to_dict() for p in self.parameters},
             "points": {n: {"set": _plain(dict(sorted(o.items()))), "description": d} for n, o, d in self.points},
         }
+        if self.pairs != "all":  # (a study of all pairs keeps the definition it had before the key existed)
+            out["pairs"] = {"selection": self.pairs, "count": self.pairs_count, "seed": self.pairs_seed}
+        return out
+
+    def pairs_text(self, n_all: int | None = None) -> str:
+        """How the points' pairs are chosen, in words."""
+        if self.pairs == "all":
+            return "every pair of the campaign" + (f" ({n_all})" if n_all is not None else "")
+        of = f" of the campaign's {n_all}" if n_all is not None else ""
+        return (f"a seeded random subset: {self.pairs_count}{of} pairs drawn without replacement "
+                f"(pairs_seed = {self.pairs_seed}), the same at every point")
 
     def to_toml(self) -> str:
         """A study file that :func:`load_study_file` reads back to this definition (``--full``
@@ -169,6 +193,8 @@ class StudyDefinition:
                f"shape = {_toml_value(self.shape)}"]
         if self.notes:
             out.append(f"notes = {_toml_value(list(self.notes))}")
+        if self.pairs != "all":
+            out += [f"pairs = {_toml_value(self.pairs)}", f"pairs_count = {self.pairs_count}", f"pairs_seed = {self.pairs_seed}"]
         out += ["", "[base]"] + [f"{_toml_key(k)} = {_toml_value(_plain(v))}" for k, v in sorted(self.base.items())]
         for p in self.parameters:
             d = p.to_dict()
@@ -325,9 +351,9 @@ def build_definition(
     head = data.get("study", {})
     if not isinstance(head, Mapping):
         raise ConfigError("[study] must be a table")
-    bad = sorted(set(head) - {"name", "description", "shape", "notes"})
+    bad = sorted(set(head) - {"name", "description", "shape", "notes", *_PAIRS_KEYS})
     if bad:
-        raise ConfigError(f"unknown key study.{bad[0]}; allowed: name, description, shape, notes")
+        raise ConfigError(f"unknown key study.{bad[0]}; allowed: name, description, shape, notes, {', '.join(_PAIRS_KEYS)}")
     study_name = name or head.get("name") or "study"
     if not isinstance(study_name, str) or not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._-]*", study_name):
         raise ConfigError(f"study.name = {study_name!r}: allowed: letters, digits, '.', '_', '-'")
@@ -338,6 +364,9 @@ def build_definition(
     notes = head.get("notes", [])
     if not isinstance(description, str) or not isinstance(notes, list) or not all(isinstance(n, str) for n in notes):
         raise ConfigError("study.description must be a string and study.notes a list of strings")
+    pairs, pairs_count, pairs_seed = _pairs_selection(head)
+    if full:  # the paper-sized study runs every pair
+        pairs, pairs_count, pairs_seed = "all", None, None
 
     base = flatten_keys(data.get("base", {}) or {})
     for k in base:
@@ -389,7 +418,57 @@ def build_definition(
     if not params and not points:
         raise ConfigError("a study needs at least one [[parameter]] or [[point]] (or --grid KEY=V1,V2,...)")
     return StudyDefinition(name=study_name, description=description, shape=shape, base=base, parameters=params,
-                           points=tuple(points), full=full, notes=tuple(notes))
+                           points=tuple(points), full=full, notes=tuple(notes), pairs=pairs, pairs_count=pairs_count,
+                           pairs_seed=pairs_seed)
+
+
+_PAIRS_KEYS = ("pairs", "pairs_count", "pairs_seed")
+PAIR_SELECTIONS = ("all", "random")
+
+
+def _is_int(v: Any, lo: int) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool) and v >= lo
+
+
+def _pairs_selection(head: Mapping[str, Any]) -> tuple[str, int | None, int | None]:
+    """``[study] pairs / pairs_count / pairs_seed`` validated (module docstring)."""
+    mode = head.get("pairs", "all")
+    if mode not in PAIR_SELECTIONS:
+        raise ConfigError(f"study.pairs = {mode!r} is not allowed; allowed: 'all' (every pair of the campaign) or "
+                          "'random' (a seeded random subset: with pairs_count and pairs_seed)")
+    count, seed = head.get("pairs_count"), head.get("pairs_seed")
+    if mode == "all":
+        given = [k for k in ("pairs_count", "pairs_seed") if k in head]
+        if given:
+            raise ConfigError(f"study.{given[0]} applies to pairs = 'random' only (study.pairs is 'all')")
+        return "all", None, None
+    if not _is_int(count, 2):
+        raise ConfigError(f"study.pairs_count = {count!r}: with pairs = 'random' give the number of pairs, an integer >= 2")
+    if not _is_int(seed, 0):
+        raise ConfigError(f"study.pairs_seed = {seed!r}: with pairs = 'random' give the seed of the draw, an integer >= 0 "
+                          "(fixed before any result is seen)")
+    return "random", int(count), int(seed)
+
+
+def select_pairs(pairs: Sequence[Pair], count: int, seed: int) -> list[Pair]:
+    """``count`` of ``pairs`` drawn without replacement by ``seed`` (in campaign order): a pair's
+    chance to be chosen does not depend on its start or its draw number.  The indices depend
+    only on ``seed``, ``count`` and ``len(pairs)``.
+
+    Raises:
+        ConfigError: ``count`` exceeds the number of pairs.
+    """
+    import numpy as np
+
+    if count > len(pairs):
+        raise ConfigError(f"study.pairs_count = {count} but the campaign has only {len(pairs)} pairs "
+                          "(raise campaign.trials_per_start or lower pairs_count)")
+    rng = np.random.default_rng(np.random.SeedSequence([int(seed), _PAIRS_SEED_TAG]))
+    chosen = sorted(int(i) for i in rng.choice(len(pairs), size=count, replace=False))
+    return [pairs[i] for i in chosen]
+
+
+_PAIRS_SEED_TAG = 0x5E1EC7  # keeps this stream apart from the campaign's (seed, tag, ...) streams
 
 
 # --------------------------------------------------------------------------------------------
@@ -561,11 +640,22 @@ class Point:
             "Ts": self.cfg.sim.Ts,
             "pairs_shared_with_base": self.pairs_shared,
             "pairs_note": self.pairs_note,
+            "pairs": [p.label for p in self.pairs],
         }
 
 
 def _pair_key(p: Pair) -> tuple:
     return (p.label, p.q0, p.q_d, p.noise_seed)
+
+
+def _point_pairs(defn: StudyDefinition, cfg: ExperimentConfig, where: str) -> list[Pair]:
+    pairs = campaign_pairs(cfg)
+    if defn.pairs == "all":
+        return pairs
+    try:
+        return select_pairs(pairs, defn.pairs_count, defn.pairs_seed)
+    except ConfigError as err:
+        raise ConfigError(f"{where}: {err}") from None
 
 
 def study_points(defn: StudyDefinition) -> list[Point]:
@@ -597,7 +687,7 @@ def study_points(defn: StudyDefinition) -> list[Point]:
 
     points: list[Point] = []
     seen: dict[str, Point] = {}
-    base_pairs = {p.label: _pair_key(p) for p in campaign_pairs(base_cfg)}
+    base_pairs = {p.label: _pair_key(p) for p in _point_pairs(defn, base_cfg, "the study base")}
     for name, over, role, coords, desc in raw:
         cfg = _config(defn.base, over, f"study point {name!r}")
         full = json.dumps(cfg.section(*CAMPAIGN_SECTIONS), sort_keys=True)
@@ -610,7 +700,7 @@ def study_points(defn: StudyDefinition) -> list[Point]:
                 seen[full].description = "; ".join(s for s in (seen[full].description, f"{name}: {desc}") if s)
             continue
         pid = f"{safe_name(name)}-{overrides_hash(over)}"
-        pairs = campaign_pairs(cfg)
+        pairs = _point_pairs(defn, cfg, f"study point {name!r}")
         shared = sum(1 for p in pairs if base_pairs.get(p.label) == _pair_key(p))
         note = ""
         if shared < len(pairs) or len(pairs) != len(base_pairs):
@@ -822,6 +912,8 @@ def describe(study: Study) -> str:
     """A few lines: points, trials, the estimate of CPU time."""
     lines = [f"study {study.definition.name}: {len(study.points)} points, {study.total_trials()} trials "
              f"(~{study.cost_s() / 60:.0f} CPU minutes estimated) into {study.out}"]
+    if study.points:
+        lines.append(f"  pairs: {study.definition.pairs_text(len(campaign_pairs(study.points[0].cfg)))}")
     for p in study.points:
         lines.append(f"  {p.id}{' (= ' + ', '.join(p.aliases) + ')' if p.aliases else ''}: {p.n_pairs} pairs x {len(p.cfg.campaign.controllers)} controllers, "
                      f"T = {p.cfg.campaign.duration:g} s, Ts = {p.cfg.sim.Ts * 1e3:g} ms"
@@ -849,6 +941,7 @@ __all__ = [
     "point_frames",
     "run_study",
     "safe_name",
+    "select_pairs",
     "shipped_studies",
     "shipped_study_path",
     "study_metrics",
