@@ -101,7 +101,8 @@ ADDED_METRICS: tuple[str, ...] = (
 #: Length of the start-up transient left out of ``max_u_late`` / ``total_u_late`` (s).
 TRANSIENT_S: float = 1.0
 #: The long-horizon error metrics (part of :data:`ADDED_METRICS`; module docstring).
-LONG_HORIZON_METRICS: tuple[str, ...] = ADDED_METRICS[-5:]
+LONG_HORIZON_METRICS: tuple[str, ...] = (
+    "total_d_after_20s", "mean_d_after_20s", "total_d_last_10s", "mean_d_last_10s", "max_d_last_10s")
 #: ``*_after_20s``: the error over the samples with ``t − t_0 >`` this (s).
 LONG_HORIZON_S: float = 20.0
 #: ``*_last_10s``: the error over the samples with ``t ≥ t_end −`` this (s).
