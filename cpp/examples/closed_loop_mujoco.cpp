@@ -204,6 +204,9 @@ int run_example(const std::string& dir, RunHooks hooks = {}) {
     ip.L = Eigen::Map<const dqa::VecN<7>>(get(t, "L", n).data());
     ip.Lambda = Eigen::Map<const dqa::VecN<7>>(get(t, "Lambda", n).data());
     ip.fig3 = num(t, "fig3") != 0.0;
+    ip.conditioning = num(t, "conditioning") != 0.0;
+    ip.rate_limit = num(t, "rate_limit");
+    ip.clip_to_region = num(t, "clip_to_region") != 0.0;
     dqa::InnerLoop<7> inner(ip, Eigen::Map<const dqa::VecN<7>>(get(t, "a_hat", n).data()));
     dqa::VecN<7> tau_max = Eigen::Map<const dqa::VecN<7>>(pc.tau_max.data());
     dqa::ClosedLoop<7> control(adm, inner, tau_max);

@@ -8,6 +8,7 @@
 #include <nanobind/stl/tuple.h>
 
 #include <cstdint>
+#include <limits>
 #include <string>
 
 #include "dqadmittance/closed_loop.hpp"
@@ -139,14 +140,21 @@ void bind_inner(nb::module_& m, const char* inner_name, const char* closed_name)
           nb::arg("a_hat0"))
       .def(
           "set_tac",
-          [](P& s, double alpha, const In1& L, const In1& Lambda, bool fig3) {
+          [](P& s, double alpha, const In1& L, const In1& Lambda, bool fig3, bool conditioning, double rate_limit,
+             bool clip_to_region) {
             auto& p = s.loop.params();
             p.alpha = alpha;
             load1(p.L, L, s.loop.n(), "L");
             load1(p.Lambda, Lambda, s.loop.n(), "Lambda");
             p.fig3 = fig3;
+            p.conditioning = conditioning;
+            p.rate_limit = rate_limit;
+            p.clip_to_region = clip_to_region;
           },
-          "TAC's α, L, Λ (diagonals) and the projection reading (True: fig3)")
+          nb::arg("alpha"), nb::arg("L"), nb::arg("Lambda"), nb::arg("fig3"), nb::arg("conditioning") = true,
+          nb::arg("rate_limit") = std::numeric_limits<double>::infinity(), nb::arg("clip_to_region") = false,
+          "TAC's α, L, Λ (diagonals), the projection reading (True: fig3) and the departures from the paper "
+          "(conditioning False: no D̄; rate_limit: |â̇_i| bound, inf = none; clip_to_region: â clipped into Ω)")
       .def_prop_rw(
           "fig3", [](P& s) { return s.loop.params().fig3; }, [](P& s, bool v) { s.loop.params().fig3 = v; })
       .def_prop_ro("n", [](P& s) { return s.loop.n(); })
@@ -182,14 +190,14 @@ void bind_inner(nb::module_& m, const char* inner_name, const char* closed_name)
             size_t shape[1] = {un};
             nb::ndarray<nb::numpy, bool> projected(flags, 1, shape, owner);
             return nb::make_tuple(tau, d.cond_M, d.cond_MD, new_array(d.a_hat.data(), {un}), d.beta_min, d.beta_max,
-                                  projected, d.bounds_valid);
+                                  projected, d.bounds_valid, d.md_indefinite);
           },
           nb::arg("dq").noconvert(), nb::arg("x").noconvert(), nb::arg("J").noconvert(), nb::arg("J_dot").noconvert(),
           nb::arg("M").noconvert(), nb::arg("C").noconvert(), nb::arg("g").noconvert(), nb::arg("x_c").noconvert(),
           nb::arg("x_c_dot").noconvert(), nb::arg("x_c_ddot").noconvert(), nb::arg("wrench_c").noconvert(),
           "(dq, x, J, J_dot, M, C, g, x_c, x_c_dot, x_c_ddot, wrench_c) -> None if an input is not finite "
           "(nothing updated), else (tau, cond_M) or, for TAC, (tau, cond_M, cond_MD, a_hat before, beta_min, "
-          "beta_max, projected, bounds_valid)");
+          "beta_max, projected, bounds_valid, md_indefinite)");
 
   using Q = PyClosed<N>;
   nb::class_<Q>(m, closed_name,

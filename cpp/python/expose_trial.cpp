@@ -173,6 +173,9 @@ InnerParams<7> inner_params(const nb::dict& kw) {
   load(p.L, nb::cast<A1>(kw["L"]), 7, "L");
   load(p.Lambda, nb::cast<A1>(kw["Lambda"]), 7, "Lambda");
   p.fig3 = nb::cast<bool>(kw["fig3"]);
+  p.conditioning = nb::cast<bool>(kw["conditioning"]);
+  p.rate_limit = nb::cast<double>(kw["rate_limit"]);
+  p.clip_to_region = nb::cast<bool>(kw["clip_to_region"]);
   return p;
 }
 

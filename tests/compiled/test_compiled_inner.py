@@ -98,7 +98,9 @@ def test_symmetrized_mass_matrix_is_pinocchios_full_matrix(model):
 
 # -- the controllers, side by side -----------------------------------------------------------
 
-CASES = [("tidfl", {}), ("tpid", {})] + [("tac", {"projection": p}) for p in ("fig3", "eq26")]
+CASES = ([("tidfl", {}), ("tpid", {})] + [("tac", {"projection": p}) for p in ("fig3", "eq26")]
+         + [("tac", {"rate_limit": 0.05}), ("tac", {"clip_to_region": True}), ("tac_nodbar", {})])
+CASE_IDS = [f"{n}-" + "-".join(f"{k}={v}" for k, v in o.items()) if o else n for n, o in CASES]
 
 
 def _inputs(model, steps, seed=0):
@@ -126,10 +128,10 @@ def _pair(name, options, **extra):
 
 
 @pytest.mark.parametrize("k_null", [0.0, 1.0])
-@pytest.mark.parametrize("name, options", CASES, ids=[f"{n}-{o.get('projection', '')}".rstrip("-") for n, o in CASES])
+@pytest.mark.parametrize("name, options", CASES, ids=CASE_IDS)
 def test_compiled_law_equals_numpy_law_along_a_sequence(model, name, options, k_null):
     ctrls = _pair(name, options, null_space_damping=k_null, integral_limit=SMALL_LIMIT)
-    seen_projected, seen_free, seen_clipped = False, False, False
+    seen_projected, seen_free, seen_clipped, seen_limit = False, False, False, False
     for k, (q, dq, ref, terms) in enumerate(_inputs(model, 100)):
         cmds = {b: c.step(q, dq, ref, terms, k) for b, c in ctrls.items()}
         a, b = cmds["compiled"], cmds["numpy"]
@@ -139,19 +141,119 @@ def test_compiled_law_equals_numpy_law_along_a_sequence(model, name, options, k_
         assert da["cond_M"] == pytest.approx(db["cond_M"], rel=1e-11)
         _rel_close(ctrls["compiled"].integral, ctrls["numpy"].integral, 1e-12)
         seen_clipped |= bool(np.any(np.abs(ctrls["numpy"].integral) == SMALL_LIMIT))
-        if name == "tac":
+        if name in ("tac", "tac_nodbar"):
             assert da["bounds_valid"] == db["bounds_valid"] is True
+            assert da["md_indefinite"] == db["md_indefinite"] is False
             assert da["cond_MD"] == pytest.approx(db["cond_MD"], rel=1e-11)
             assert da["beta_min"] == pytest.approx(db["beta_min"], rel=1e-11)
             assert da["beta_max"] == pytest.approx(db["beta_max"], rel=1e-11)
-            _rel_close(da["a_hat"], db["a_hat"], 1e-12)  # â before this step's update
             assert np.array_equal(np.asarray(da["projected"]), np.asarray(db["projected"]))
+            if name == "tac_nodbar":  # D̄ ≡ 0: â stays 0, M + D̄ = M, nothing projected
+                for c, d in ((ctrls["compiled"], da), (ctrls["numpy"], db)):
+                    assert not np.any(c.a_hat) and not np.any(d["a_hat"]) and not np.any(d["projected"])
+                    assert d["cond_MD"] == d["cond_M"]
+                continue
+            _rel_close(da["a_hat"], db["a_hat"], 1e-12)  # â before this step's update
             _rel_close(ctrls["compiled"].a_hat, ctrls["numpy"].a_hat, 1e-12)  # after it
             seen_projected |= bool(np.any(db["projected"]))
             seen_free |= not bool(np.all(db["projected"]))
+            step = (ctrls["numpy"].a_hat - db["a_hat"]) / ctrls["numpy"].Ts
+            if "rate_limit" in options:
+                assert np.all(np.abs(step) <= options["rate_limit"] * (1 + 1e-9))
+                seen_limit |= bool(np.any(np.abs(step) >= options["rate_limit"] * (1 - 1e-9)))
+            if options.get("clip_to_region"):  # â after the update lies in its sub-interval of this step's M
+                sigma = np.linalg.eigvalsh(terms.M)[::-1]
+                _, _, eta_min, eta_max = ctrls["numpy"].bounds(sigma)
+                a_new = ctrls["numpy"].a_hat
+                assert np.all(a_new >= eta_min - 1e-12) and np.all(a_new <= eta_max + 1e-12)
     assert seen_clipped  # the saturation of the integral was exercised
     if name == "tac":
-        assert seen_projected and seen_free  # both branches of the adaptation were exercised
+        assert seen_projected  # the projection acted
+        # and the nominal law (a small rate limit keeps â from reaching Ω in 100 steps)
+        assert seen_free or "rate_limit" in options
+    if "rate_limit" in options:
+        assert seen_limit  # the bound acted
+
+
+def test_departures_are_off_by_default_and_the_paper_step_is_unchanged(model):
+    """rate_limit = None and clip_to_region = False are the paper's law: the same torques and â,
+    bit for bit, as a TAC built without naming them (both backends)."""
+    for backend in ("compiled", "numpy"):
+        plain = make_controller("tac", backend=backend)
+        named = make_controller("tac", backend=backend, rate_limit=None, clip_to_region=False)
+        assert plain.rate_limit == np.inf and plain.clip_to_region is False
+        for k, (q, dq, ref, terms) in enumerate(_inputs(model, 30, seed=9)):
+            a, b = plain.step(q, dq, ref, terms, k), named.step(q, dq, ref, terms, k)
+            assert np.array_equal(a.tau, b.tau) and np.array_equal(plain.a_hat, named.a_hat)
+
+
+# -- cond(M + D̄) when M + D̄ is not positive definite ---------------------------------------
+
+
+def _dbar(M, a_hat):
+    """D̄ = U diag(â) Uᵀ from NumPy's eigendecomposition of M (sorted descending)."""
+    sigma, U = np.linalg.eigh(M)
+    return U[:, ::-1] @ np.diag(a_hat) @ U[:, ::-1].T, sigma[::-1]
+
+
+@pytest.mark.parametrize("backend", ["compiled", "numpy"])
+def test_cond_md_is_the_condition_number_of_m_plus_dbar(model, backend):
+    """Independent check: cond_MD equals numpy.linalg.cond(M + D̄) of the matrix built by hand."""
+    (q, dq, ref, terms), = _inputs(model, 1, seed=11)
+    ctrl = make_controller("tac", backend=backend)
+    a_hat = np.array([0.9, 0.7, 0.5, 0.3, 0.2, 0.1, 0.05])
+    ctrl.a_hat = a_hat
+    d = ctrl.step(q, dq, ref, terms, 0).diagnostics
+    D, _ = _dbar(terms.M, a_hat)
+    assert d["md_indefinite"] is False
+    assert d["cond_MD"] == pytest.approx(np.linalg.cond(terms.M + D), rel=1e-9)
+
+
+@pytest.mark.parametrize("shift", [0.05, 5.0])
+def test_indefinite_m_plus_dbar_gives_inf_and_the_flag_in_both_backends(model, shift):
+    """â chosen so that M + D̄ has a negative eigenvalue (â₇ = −σ₇ − shift): both backends log
+    cond_MD = +inf and md_indefinite = True (the old ratio max/min was negative, which a ``<``
+    test counted as an improvement), and agree on everything else."""
+    (q, dq, ref, terms), = _inputs(model, 1, seed=12)
+    _, sigma = _dbar(terms.M, np.zeros(7))
+    a_hat = np.array([0.9, 0.7, 0.5, 0.3, 0.2, 0.1, -sigma[-1] - shift])
+    D, _ = _dbar(terms.M, a_hat)
+    assert np.linalg.eigvalsh(terms.M + D).min() < 0  # indeed indefinite (independent of the law)
+    assert (sigma + a_hat).max() / (sigma + a_hat).min() < 0  # what the old formula logged
+    cmds = {}
+    for backend in ("compiled", "numpy"):
+        ctrl = make_controller("tac", backend=backend)
+        ctrl.a_hat = a_hat
+        cmds[backend] = ctrl.step(q, dq, ref, terms, 0)
+        d = cmds[backend].diagnostics
+        assert d["cond_MD"] == np.inf and d["md_indefinite"] is True, backend
+        assert np.isfinite(d["cond_M"]) and d["cond_M"] > 1
+    _rel_close(cmds["compiled"].tau, cmds["numpy"].tau, 1e-12)
+    # and not counted as an improvement by the analysis
+    from dqadmittance.analysis.metrics import cond_improved
+
+    d = cmds["compiled"].diagnostics
+    assert not cond_improved(np.array([d["cond_MD"]]), np.array([d["cond_M"]]))[0]
+
+
+def test_tac_without_dbar_has_exactly_no_conditioning_term(model):
+    """tac_nodbar: τ is eq. 24 with Y â = 0 computed from the formulas (NumPy, here), for both
+    backends; â stays exactly 0 over a sequence; its options are TAC's shared ones and α."""
+    from dqadmittance.controllers import controller_options
+
+    assert "alpha" in controller_options("tac_nodbar")
+    assert not {"L", "Lambda", "a_hat0", "projection", "rate_limit", "clip_to_region"} & set(controller_options("tac_nodbar"))
+    with pytest.raises(InvalidInputError, match="L"):
+        make_controller("tac_nodbar", L=0.2)
+    (q, dq, ref, terms), = _inputs(model, 1, seed=5)
+    for backend in ("compiled", "numpy"):
+        ctrl = make_controller("tac_nodbar", backend=backend, null_space_damping=0.7)
+        expected = _closed_form_tac_without_conditioning(ctrl, dq, ref, terms)
+        cmd = ctrl.step(q, dq, ref, terms, 0)
+        _rel_close(cmd.tau, expected, 1e-12)
+        for k, (q2, dq2, ref2, terms2) in enumerate(_inputs(model, 20, seed=6)):
+            ctrl.step(q2, dq2, ref2, terms2, k + 1)
+        assert np.array_equal(ctrl.a_hat, np.zeros(7))
 
 
 def _closed_form_tac_without_conditioning(ctrl, dq, ref, terms):
@@ -298,12 +400,12 @@ def test_dynamic_size_loop_takes_other_joint_counts():
 
 
 def test_invalid_controller_backend_raises():
-    for name in ("tidfl", "tpid", "tac"):
+    for name in ("tidfl", "tpid", "tac", "tac_nodbar"):
         with pytest.raises(InvalidInputError, match="backend"):
             make_controller(name, backend="cuda")
 
 
-@pytest.mark.parametrize("name", ("tidfl", "tpid", "tac"))
+@pytest.mark.parametrize("name", ("tidfl", "tpid", "tac", "tac_nodbar"))
 def test_compiled_step_takes_references_of_mixed_memory_layouts(name):
     """The NumPy admittance with a moving x_d gives x_c_vec as a column view and x_c_dot,
     x_c_ddot as new arrays: the compiled inner loop must take them (regression), and agree with

@@ -6,7 +6,7 @@
 // Log row (doubles, caller-owned, row_width(n, kind) of them):
 //   q, dq, q_true, tau_cmd, tau_applied (n each), x, x_c (8 each), wrench_eff, wrench_c (6 each),
 //   cond_M, and for TAC: cond_MD, a_hat (n, before the update), beta_min, beta_max,
-//   projected (n, 0/1), bounds_valid (0/1).
+//   projected (n, 0/1), bounds_valid (0/1), md_indefinite (0/1).
 #include <cstdint>
 
 #include "dqadmittance/admittance.hpp"
@@ -16,7 +16,7 @@
 namespace dqa {
 
 /// Number of doubles of one log row (the layout above).
-inline int row_width(int n, InnerKind kind) { return 5 * n + 29 + (kind == InnerKind::Tac ? 2 * n + 4 : 0); }
+inline int row_width(int n, InnerKind kind) { return 5 * n + 29 + (kind == InnerKind::Tac ? 2 * n + 5 : 0); }
 
 /// τ clipped to ±τ_max into `out` (n entries each); returns whether any joint was clipped and
 /// counts the clipped joints in `per_joint` (may be null). A non-finite τ is copied unclipped,

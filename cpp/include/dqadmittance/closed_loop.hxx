@@ -69,6 +69,7 @@ Status ClosedLoop<N>::step(const VecN<N>& q, const VecN<N>& dq, const VecN<N>& q
     row[o + 2 + n] = d.beta_min;
     row[o + 3 + n] = d.beta_max;
     row[o + 4 + 2 * n] = d.bounds_valid ? 1.0 : 0.0;
+    row[o + 5 + 2 * n] = d.md_indefinite ? 1.0 : 0.0;
   }
   if (!ok) {
     tau_applied = tau_;

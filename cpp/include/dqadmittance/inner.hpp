@@ -13,9 +13,15 @@
 //          M = U S Uᵀ (descending), Y â = U diag(â) Uᵀ q̈_r, â advanced by forward Euler over Ts
 //          with the projection of eq. 26 ("fig3" or "eq26" reading, see controllers/tac.py);
 //          cond(M) ≤ 1.5 (β_min ≥ β_max): adaptation frozen, no conditioning term.
+//          cond(M + D̄) = max(σ_i + â_i)/min(σ_i + â_i) of the â this step applies, +inf (and
+//          md_indefinite) when some σ_i + â_i ≤ 0 or is NaN: an indefinite or singular M + D̄.
+//          Departures from the paper, off by default: conditioning = false (D̄ ≡ 0: no Y â, no
+//          update; the ablation "tac_nodbar"), a bound on |â̇_i| (rate_limit), â clipped into its
+//          sub-interval of Ω after each update (clip_to_region).
 // Units: SI (q̇ [rad/s], τ [N m]); vec8 in the base frame; Ts [s].
 #include <Eigen/Core>
 #include <Eigen/Eigenvalues>
+#include <limits>
 #include <type_traits>
 
 #include "dqadmittance/linalg.hpp"
@@ -50,6 +56,9 @@ struct InnerParams {
   double alpha = 0.5;             ///< α of ẋ_r, ẍ_r [1/s]
   VecN<N> L, Lambda;              ///< diagonals of the adaptation gain L and of Λ
   bool fig3 = true;               ///< projection reading: true "fig3", false "eq26"
+  bool conditioning = true;       ///< false: D̄ ≡ 0 (no Y â, â not updated): TAC without D̄
+  double rate_limit = std::numeric_limits<double>::infinity();  ///< |â̇_i| ≤ this [kg m²/s]; inf: the paper
+  bool clip_to_region = false;    ///< â_i clipped into [η_min,i, η_max,i] after each update; false: the paper
   explicit InnerParams(int n = N)
       : kp(VecN<N>::Constant(n, 25.0)), kd(VecN<N>::Constant(n, 10.0)), ki(VecN<N>::Constant(n, 10.0)),
         integral_limit((Vec8() << 1, 1, 1, 1, 0.06, 0.06, 0.06, 0.06).finished()),
@@ -63,6 +72,7 @@ struct InnerDiagnostics {
   VecN<N> a_hat;        ///< â before this step's update
   VecNb<N> projected;   ///< p_i = 0 of eq. 26 (the projection acted)
   bool bounds_valid = false;
+  bool md_indefinite = false;  ///< some σ_i + â_i ≤ 0 (or NaN): M + D̄ not positive definite; cond_MD = +inf
   explicit InnerDiagnostics(int n = N) : a_hat(VecN<N>::Zero(n)), projected(VecNb<N>::Constant(n, false)) {}
 };
 

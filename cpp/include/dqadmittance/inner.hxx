@@ -77,14 +77,16 @@ void InnerLoop<N>::tac_law(const VecN<N>& dq, const Terms<N>& t, const Vec8& x_c
   cond_term_.setZero();
   const bool valid = beta_min < beta_max;
   const double cond_m = s1 / sn;
-  double cond_md = cond_m;
-  if (valid) {
+  double cond_md = cond_m;  // D̄ not applied (collapsed bounds, or no conditioning): M + D̄ = M
+  bool md_indefinite = false;
+  if (valid && p_.conditioning) {
     j1_ = diag_.a_hat.cwiseProduct(proj_);
     cond_term_.noalias() = U_ * j1_;
     j2_ = dq - dq_r_;
     us_.noalias() = U_.transpose() * j2_;
     nu_ = -p_.L.cwiseProduct(proj_.cwiseProduct(us_));  // −L Yᵀ s
     double md_max = -std::numeric_limits<double>::infinity(), md_min = std::numeric_limits<double>::infinity();
+    bool positive = true;
     for (int i = 0; i < n; ++i) {
       const double eta_max = beta_max - i * delta;
       const double eta_min = beta_max - (i + 1.0) * delta;
@@ -105,12 +107,19 @@ void InnerLoop<N>::tac_law(const VecN<N>& dq, const Terms<N>& t, const Vec8& x_c
       } else {
         rate = nu_(i);
       }
-      a_hat_(i) = ai + p_.Ts * rate;
+      // departures (off by default: rate_limit = inf, clip_to_region = false leave the paper's step)
+      rate = std::min(std::max(rate, -p_.rate_limit), p_.rate_limit);
+      double next = ai + p_.Ts * rate;
+      if (p_.clip_to_region) next = std::min(std::max(next, eta_min), eta_max);
+      a_hat_(i) = next;
+      // the eigenvalues of M + D̄ = U (S + diag(â)) Uᵀ, with the â applied in this step
       const double md = sigma_(i) + ai;
+      if (!(md > 0.0)) positive = false;  // ≤ 0 or NaN
       md_max = std::max(md_max, md);
       md_min = std::min(md_min, md);
     }
-    cond_md = md_max / md_min;
+    md_indefinite = !positive;
+    cond_md = positive ? md_max / md_min : std::numeric_limits<double>::infinity();
   }
   tau.noalias() = t.J.transpose() * a_x_;
   tau.noalias() += t.M * ddq_r_;
@@ -122,6 +131,7 @@ void InnerLoop<N>::tac_law(const VecN<N>& dq, const Terms<N>& t, const Vec8& x_c
   diag_.beta_min = beta_min;
   diag_.beta_max = beta_max;
   diag_.bounds_valid = valid;
+  diag_.md_indefinite = md_indefinite;
 }
 
 template <int N>
@@ -134,6 +144,7 @@ bool InnerLoop<N>::step(const VecN<N>& dq, const Terms<N>& t, const Vec8& x_c, c
     diag_.a_hat = a_hat_;
     diag_.projected.setConstant(false);
     diag_.bounds_valid = false;
+    diag_.md_indefinite = false;
     return false;
   }
   pinv_.compute(t.J, p_.pinv, Jp_);

@@ -7,11 +7,12 @@ import inspect
 
 from ..errors import InvalidInputError, UnknownNameError
 from .base import Command, InnerController, pinv
-from .tac import TAC
+from .tac import TAC, TACNoDbar
 from .tidfl import TIDFL
 from .tpid import TPID
 
-CONTROLLERS: dict[str, type[InnerController]] = {"tidfl": TIDFL, "tpid": TPID, "tac": TAC}
+#: the paper's three inner loops and the ablation ``"tac_nodbar"`` (TAC without D̄, not in the paper)
+CONTROLLERS: dict[str, type[InnerController]] = {"tidfl": TIDFL, "tpid": TPID, "tac": TAC, "tac_nodbar": TACNoDbar}
 
 
 def controller_options(name: str) -> tuple[str, ...]:
@@ -30,7 +31,8 @@ def _options_of(cls: type) -> tuple[str, ...]:
         names |= {p.name for p in params if p.name != "self" and p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)}
         if not any(p.kind is p.VAR_KEYWORD for p in params):
             break
-    return tuple(sorted(names))
+    # a subclass may withhold options of its base (TACNoDbar: TAC's adaptation options)
+    return tuple(sorted(names - set(getattr(cls, "excluded_options", ()))))
 
 
 def _controller_class(name) -> type[InnerController]:
@@ -51,11 +53,12 @@ def check_controller_options(name: str, options) -> None:
 
 
 def make_controller(name: str, **options) -> InnerController:
-    """Create an inner loop by name: ``"tidfl" | "tpid" | "tac"``; options go to its constructor
+    """Create an inner loop by name: ``"tidfl" | "tpid" | "tac" | "tac_nodbar"`` (the last: TAC
+    without D̄, the ablation; not in the paper); options go to its constructor
     (an option it does not have raises :class:`InvalidInputError` listing the allowed ones)."""
     cls = _controller_class(name)
     check_controller_options(name, options)
     return cls(**options)
 
 
-__all__ = ["CONTROLLERS", "Command", "InnerController", "TAC", "TIDFL", "TPID", "check_controller_options", "controller_options", "make_controller", "pinv"]
+__all__ = ["CONTROLLERS", "Command", "InnerController", "TAC", "TACNoDbar", "TIDFL", "TPID", "check_controller_options", "controller_options", "make_controller", "pinv"]

@@ -106,10 +106,10 @@ def write_inputs(out, spec) -> Path:
     put("adm_state", adm._state)
     put("adm_x_c", adm._x_c_vec)
     put("adm_sign", adm._sign)
-    from ..compiled import KINDS
+    from ..compiled import KIND_TAC, KINDS
 
     c = controller
-    tac = c.name == "tac"
+    tac = KINDS[c.name] == KIND_TAC  # TAC and TAC without D̄
     put("kind", KINDS[c.name])
     put("kp", c._kp)
     put("kd", c._kd)
@@ -121,6 +121,9 @@ def write_inputs(out, spec) -> Path:
     put("L", c.L if tac else np.full(n, 0.1))
     put("Lambda", c.Lambda if tac else np.full(n, 10.0))
     put("fig3", c._fig3 if tac else True)
+    put("conditioning", c.conditioning if tac else True)
+    put("rate_limit", c.rate_limit if tac else np.inf)
+    put("clip_to_region", c.clip_to_region if tac else False)
     put("a_hat", c.a_hat if tac else np.zeros(n))
     put("x_d", vec8(x_d))
     put("q0", spec.q0)
@@ -137,7 +140,7 @@ def main(argv=None) -> int:
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("out")
-    ap.add_argument("--controller", default="tac", choices=("tidfl", "tpid", "tac"))
+    ap.add_argument("--controller", default="tac", choices=("tidfl", "tpid", "tac", "tac_nodbar"))
     ap.add_argument("--duration", type=float, default=2.0)
     ap.add_argument("--testbed", default="lwr4")
     ap.add_argument("--payload", action="store_true", help="the example payload (0.44 kg, from 0.5 s)")

@@ -30,8 +30,10 @@ A diverging trial (non-finite values, MuJoCo instability, speed beyond the bound
 stops return the partial log (never raise): ``"safety_stop"`` (the optional speed reflex,
 ``TestbedConfig.speed_reflex``) and ``"sensor_fault"`` (a reading implausible beyond the
 hold-last-good limit — a sensor failure, not the controller's). ``meta["events"]`` counts
-``saturated_steps``, ``overspeed_steps``, ``joint_limit_steps`` and ``sensor_events`` (held
-readings); ``meta["sensor"]`` has the guard's bounds and its first held readings.
+``saturated_steps``, ``overspeed_steps``, ``joint_limit_steps``, ``sensor_events`` (held
+readings) and, for TAC, ``md_indefinite_steps`` (logged steps where M + D̄ was not positive
+definite: ``diag_md_indefinite``); ``meta["sensor"]`` has the guard's bounds and its first held
+readings.
 """
 
 from __future__ import annotations
@@ -63,7 +65,8 @@ from .safety import DEFAULT_SPEED_BOUND_FACTOR, Safety, SensorFault, SensorGuard
 from . import robot_choice
 from .testbed import Payload, TestbedConfig, check_robot_name, get_preset, published_rotor_inertia, robot_model, robot_params
 
-CONTROLLER_NAMES = ("tidfl", "tpid", "tac")
+#: the inner loops a trial runs (``"tac_nodbar"``: TAC without D̄, the ablation; not in the paper)
+CONTROLLER_NAMES = ("tidfl", "tpid", "tac", "tac_nodbar")
 INITIAL_CONDITIONS = ("x0", "xd")
 PLANTS = ("mujoco", "ideal")
 Q_PAPER = (0.0, 0.5, np.pi / 2, -np.pi / 2, 0.0, 0.0, 0.0)
@@ -132,7 +135,7 @@ class TrialSpec:
     """What one trial runs. Validated on construction; SI units.
 
     Attributes:
-        controller: ``"tidfl" | "tpid" | "tac"``.
+        controller: ``"tidfl" | "tpid" | "tac" | "tac_nodbar"`` (TAC without D̄, the ablation).
         controller_options: keyword options of the controller (JSON-able), e.g. ``{"K_Pq": 25}``.
         q0: initial joint angles [rad] (7); default the paper's [0, 0.5, π/2, −π/2, 0, 0, 0].
         q_d: desired joint angles [rad] (x_d = FK(q_d)), or ``None``.
@@ -844,7 +847,7 @@ class _CoreLoop(_FusedLoop):
         return f"a plant of type {type(plant).__name__}"
 
     def run(self, plant, estimator, model, x_d, meas, bar) -> None:
-        from ..compiled import native
+        from ..compiled import KIND_TAC, native
         from ..robots.core_model import model_spec
         from .ideal import IdealPlant
 
@@ -861,13 +864,14 @@ class _CoreLoop(_FusedLoop):
             core_plant = plant.core_plant()
             sensor = plant._sensor
             normals = plant.core_normals(T - 1)
-        tac = c.name == "tac"
+        tac = self.kind == KIND_TAC  # TAC and TAC without D̄ (its conditioning off)
         inner = dict(
             kind=self.kind, Ts=c.Ts, kp=c._kp, kd=c._kd, ki=c._ki, integral_limit=c.integral_limit,
             rcond=c._pinv_args[0], dls_epsilon=c._pinv_args[1], dls_lambda_max=c._pinv_args[2],
             null_space_damping=c.null_space_damping, alpha=c.alpha if tac else 0.5,
             L=c.L if tac else np.full(7, 0.1), Lambda=c.Lambda if tac else np.full(7, 10.0),
-            fig3=c._fig3 if tac else True,
+            fig3=c._fig3 if tac else True, conditioning=c.conditioning if tac else True,
+            rate_limit=c.rate_limit if tac else math.inf, clip_to_region=c.clip_to_region if tac else False,
         )
         a_hat = c.a_hat if tac else np.zeros(7)
         adm = dict(ad=a._ad, bd=a._bd, a_low=a._a_low, m_inv=a._m_inv, state=a._state, x_c=a._x_c_vec, sign=a._sign)
@@ -938,6 +942,13 @@ class _CoreLoop(_FusedLoop):
         raise SafetyStopError(
             f"speed reflex: joint {j + 1} speed {dq_true[j]:.3g} rad/s beyond its limit {safety.qd_max[j]:.3g} rad/s", k
         )
+
+
+def _md_events(arrays: dict) -> dict:
+    """TAC's count of logged steps with M + D̄ not positive definite (``diag_md_indefinite``):
+    ``{"md_indefinite_steps": k}``; ``{}`` for the other controllers."""
+    flags = arrays.get("diag_md_indefinite")
+    return {} if flags is None else {"md_indefinite_steps": int(np.count_nonzero(flags))}
 
 
 def run_trial(
@@ -1126,7 +1137,7 @@ def run_trial(
         "stop_step": stop_step,
         "steps": rows,
         "saturated_steps": int(safety.saturated_steps),
-        "events": {**safety.events(), "sensor_events": int(guard.events)},
+        "events": {**safety.events(), "sensor_events": int(guard.events), **_md_events(arrays)},
         "safety": safety.summary(),
         "sensor": guard.summary(),
         "duration": spec.duration,
