@@ -186,3 +186,27 @@ def test_long_horizon_error_after_20_s_and_in_the_last_10_s():
     assert math.isnan(mm["total_d_after_20s"]) and mm["max_d_last_10s"] == pytest.approx(1.0 + 0.01 * 15.0)
     with pytest.raises(InvalidInputError, match="non-finite"):
         long_horizon_metrics({"t": t, "d": np.where(t > 25, np.nan, d)})
+
+
+def test_an_indefinite_m_plus_dbar_is_never_an_improvement():
+    """A step where M + D̄ is not positive definite counts against cond(M + D̄) < cond(M):
+    the core's +inf (with the flag), and the negative ratio logs written before the flag had
+    (max/min of σᵢ + âᵢ with one of them negative), which a plain ``<`` counted as improved."""
+    from dqadmittance.analysis.metrics import added_metrics, cond_improved, md_indefinite
+
+    cm = np.array([34.0, 34.0, 34.0, 34.0, 34.0, 34.0])
+    cmd = np.array([9.0, np.inf, -75.6, np.nan, 0.5, 316.0])  # ok, new indefinite, old indefinite x3, worse
+    assert md_indefinite(cmd).tolist() == [False, True, True, True, True, False]
+    assert cond_improved(cmd, cm).tolist() == [True, False, False, False, False, False]
+    assert int(np.sum(cmd < cm)) == 3  # the plain ``<`` of before counted −75.6 and 0.5 as improvements
+    t = np.arange(6) * 0.005
+    base = {"t": t, "d": np.zeros(6), "tau_cmd": np.ones((6, 7)), "diag_cond_M": cm}
+    flags = np.array([False, True, False, False, False, False])
+    new = added_metrics({**base, "diag_cond_MD": np.where(flags, np.inf, 9.0), "diag_md_indefinite": flags})
+    assert new["md_indefinite_steps"] == 1 and new["cond_frac_improved"] == pytest.approx(5 / 6)
+    old = added_metrics({**base, "diag_cond_MD": cmd})  # a log without the flag: read from the value
+    assert old["md_indefinite_steps"] == 4 and old["cond_frac_improved"] == pytest.approx(1 / 6)
+    assert old["cond_ratio_median"] == np.inf  # 4 of 6 steps are +inf
+    counted = added_metrics({**base, "diag_cond_MD": cmd, "meta": {"events": {"md_indefinite_steps": 4}}})
+    assert counted["md_indefinite_steps"] == 4  # the trial's own count wins
+    assert math.isnan(added_metrics({**base})["md_indefinite_steps"])  # not TAC

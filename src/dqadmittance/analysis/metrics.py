@@ -24,8 +24,13 @@ Added metrics (a reviewer's request; NOT in the paper's tables), :func:`added_me
 * ``saturated_steps``, ``overspeed_steps``, ``joint_limit_steps``: the trial's event counts
   (``meta["events"]``; older logs: ``meta["saturated_steps"]`` and ``meta["safety"]``);
 * ``cond_frac_improved``, ``cond_ratio_median`` (TAC only, else NaN): the fraction of logged
-  steps with ``cond(M + D̄) < cond(M)`` and the median over steps of ``cond(M + D̄) / cond(M)``
-  (log arrays ``diag_cond_MD``, ``diag_cond_M``);
+  steps with ``cond(M + D̄) < cond(M)`` (:func:`cond_improved`: a step where M + D̄ is not
+  positive definite is *not* improved) and the median over steps of ``cond(M + D̄) / cond(M)``
+  (+inf at such a step) (log arrays ``diag_cond_MD``, ``diag_cond_M``);
+* ``md_indefinite_steps`` (TAC only, else NaN): the logged steps where M + D̄ was not positive
+  definite (``meta["events"]["md_indefinite_steps"]``, else the log's ``diag_md_indefinite``,
+  else — a log written before the flag — the steps whose logged ``cond(M + D̄)`` is not a
+  condition number ≥ 1: the old formula logged a negative ratio there);
 * long-horizon error (the whole-trial ``total_d`` / ``mean_d`` are dominated by the first
   seconds: on the default 75 s campaign most of TPID's and TAC's ∫d² falls in the first 20 s,
   docs/STUDIES.md): ``total_d_after_20s``, ``mean_d_after_20s`` — ``sqrt(∫ d² dt)`` and the time mean of
@@ -60,6 +65,8 @@ __all__ = [
     "trial_metrics",
     "metrics_frame",
     "ADDED_METRICS",
+    "cond_improved",
+    "md_indefinite",
     "FINAL_WINDOW_S",
     "LONG_HORIZON_METRICS",
     "LONG_HORIZON_S",
@@ -92,6 +99,7 @@ ADDED_METRICS: tuple[str, ...] = (
     "joint_limit_steps",
     "cond_frac_improved",
     "cond_ratio_median",
+    "md_indefinite_steps",
     "total_d_after_20s",
     "mean_d_after_20s",
     "total_d_last_10s",
@@ -117,6 +125,7 @@ METRIC_LABELS.update(
         "joint_limit_steps": "joint-limit steps",
         "cond_frac_improved": "frac. cond(M+D̄) < cond(M)",
         "cond_ratio_median": "median cond(M+D̄)/cond(M)",
+        "md_indefinite_steps": "steps M+D̄ not pos. def.",
         "total_d_after_20s": "∫d, t > 20 s",
         "mean_d_after_20s": "μ(d), t > 20 s",
         "total_d_last_10s": "∫d, last 10 s",
@@ -141,12 +150,31 @@ METRIC_UNITS: dict[str, str] = {
     "joint_limit_steps": "steps",
     "cond_frac_improved": "–",
     "cond_ratio_median": "–",
+    "md_indefinite_steps": "steps",
     "total_d_after_20s": "√s",
     "mean_d_after_20s": "–",
     "total_d_last_10s": "√s",
     "mean_d_last_10s": "–",
     "max_d_last_10s": "–",
 }
+
+
+def md_indefinite(cond_md: np.ndarray) -> np.ndarray:
+    """Per step: M + D̄ was not positive definite, read from the logged ``cond(M + D̄)``.  A
+    condition number is ≥ 1 (max/min of positive eigenvalues); the core logs +inf where M + D̄
+    is indefinite or singular (and flags it, ``diag_md_indefinite``); a log written before the
+    flag has max/min of the eigenvalues ``σᵢ + âᵢ`` there — negative, NaN or below 1.  So:
+    +inf, NaN or < 1."""
+    c = np.asarray(cond_md, dtype=float)
+    return ~((c >= 1.0) & (c < np.inf))
+
+
+def cond_improved(cond_md: np.ndarray, cond_m: np.ndarray) -> np.ndarray:
+    """Per step: ``cond(M + D̄) < cond(M)`` with ``M + D̄`` positive definite
+    (:func:`md_indefinite` false) — an indefinite or singular M + D̄ is a violation, never an
+    improvement (the negative ratio logged before the flag passed a plain ``<``)."""
+    cmd = np.asarray(cond_md, dtype=float)
+    return (cmd < np.asarray(cond_m, dtype=float)) & ~md_indefinite(cmd)
 
 
 def get_array(log: Any, key: str) -> np.ndarray:
@@ -313,8 +341,10 @@ def added_metrics(log: Any, *, transient: float = TRANSIENT_S) -> dict[str, floa
 
     Raises:
         InvalidInputError: bad arrays (as :func:`trial_metrics`), ``transient`` not finite and
-            >= 0, or non-finite / non-positive condition numbers.  A trial with fewer than
-            2 samples after the transient gets NaN for ``max_u_late`` / ``total_u_late``.
+            >= 0, or a ``cond(M)`` that is not finite and >= 1 (``cond(M + D̄)`` may be +inf:
+            M + D̄ not positive definite, counted in ``md_indefinite_steps``).  A trial with
+            fewer than 2 samples after the transient gets NaN for ``max_u_late`` /
+            ``total_u_late``.
     """
     try:
         transient = float(transient)
@@ -338,22 +368,32 @@ def added_metrics(log: Any, *, transient: float = TRANSIENT_S) -> dict[str, floa
         max_late, total_late = float(np.max(ul)), float(np.sqrt(trapezoid(ul * ul, t[late])))
     else:  # a trial no longer than the transient has no post-transient control signal
         max_late = total_late = nan
+    meta = get_meta(log)
     out = {
         "max_u_late": max_late,
         "total_u_late": total_late,
-        **_event_counts(get_meta(log)),
+        **_event_counts(meta),
         "cond_frac_improved": float("nan"),
         "cond_ratio_median": float("nan"),
+        "md_indefinite_steps": float("nan"),
     }
     if has_array(log, "diag_cond_MD") and has_array(log, "diag_cond_M"):
         cmd = get_array(log, "diag_cond_MD").reshape(-1)
         cm = get_array(log, "diag_cond_M").reshape(-1)
         if cmd.shape != (t.size,) or cm.shape != (t.size,):
             raise InvalidInputError(f"diag_cond_MD / diag_cond_M must have shape ({t.size},), got {cmd.shape} / {cm.shape}")
-        if not (np.all(np.isfinite(cmd)) and np.all(np.isfinite(cm)) and np.all(cm > 0) and np.all(cmd > 0)):
-            raise InvalidInputError("condition numbers must be finite and > 0")
-        out["cond_frac_improved"] = float(np.mean(cmd < cm))
-        out["cond_ratio_median"] = float(np.median(cmd / cm))
+        if not (np.all(np.isfinite(cm)) and np.all(cm >= 1)):
+            raise InvalidInputError("cond(M) must be finite and >= 1")
+        indefinite = md_indefinite(cmd)
+        out["cond_frac_improved"] = float(np.mean(cond_improved(cmd, cm)))
+        out["cond_ratio_median"] = float(np.median(np.where(indefinite, np.inf, cmd) / cm))
+        events = meta.get("events")
+        if isinstance(events, Mapping) and "md_indefinite_steps" in events:
+            out["md_indefinite_steps"] = float(events["md_indefinite_steps"])
+        elif has_array(log, "diag_md_indefinite"):
+            out["md_indefinite_steps"] = float(np.count_nonzero(get_array(log, "diag_md_indefinite")))
+        else:
+            out["md_indefinite_steps"] = float(np.count_nonzero(indefinite))
     if has_array(log, "d"):
         out.update(long_horizon_metrics(log))
     else:  # a log without the error signal: no long-horizon error

@@ -1053,11 +1053,12 @@ def _known_metrics(names: frozenset[str]) -> tuple[Callable[[Any], Mapping[str, 
 
     campaign = {**{k: "rel" for k in METRIC_NAMES}, "max_u_late": "rel", "total_u_late": "rel",
                 "saturated_steps": "exact", "overspeed_steps": "exact", "joint_limit_steps": "exact",
-                "cond_frac_improved": "fraction_lt", "cond_ratio_median": "rel",
+                "cond_frac_improved": "fraction_lt", "cond_ratio_median": "rel", "md_indefinite_steps": "exact",
                 **{k: "rel" for k in LONG_HORIZON_METRICS}}  # sqrt(∫d²), time means and maxima of d
-    # (records written before the long-horizon metrics were added have all the others)
-    older = frozenset(METRIC_NAMES + tuple(m for m in ADDED_METRICS if m not in LONG_HORIZON_METRICS))
-    if names == frozenset(METRIC_NAMES + ADDED_METRICS) or names == older:
+    # (records written before the long-horizon metrics or md_indefinite_steps were added have all the others)
+    full = frozenset(METRIC_NAMES + ADDED_METRICS)
+    later = frozenset((*LONG_HORIZON_METRICS, "md_indefinite_steps"))
+    if names <= full and full - later <= names:
         from .campaign import analysis_metrics
 
         return analysis_metrics, campaign
@@ -1081,16 +1082,17 @@ _CONTACT_METRICS = frozenset((
 def _metric_differs(rule: str, name: str, stored: Any, again: float, log: Any) -> str | None:
     """Whether a stored metric (a number or null: NaN) disagrees with the recomputed one."""
     a = math.nan if stored is None else float(stored)
-    if math.isnan(a) or math.isnan(again):
-        return None if math.isnan(a) and math.isnan(again) else f"metric {name!r} is {stored!r}, its log gives {again!r}"
+    if math.isnan(a) or not math.isfinite(again):  # a record holds NaN and ±inf as null (JSON)
+        return None if math.isnan(a) and not math.isfinite(again) else f"metric {name!r} is {stored!r}, its log gives {again!r}"
     if rule == "fraction_lt":
         import numpy as np
 
-        from ..analysis.metrics import get_array
+        from ..analysis.metrics import cond_improved, get_array, md_indefinite
 
         cmd = get_array(log, "diag_cond_MD").reshape(-1)
         cm = get_array(log, "diag_cond_M").reshape(-1)
-        lo, hi = float(np.mean(cmd < cm)), float(np.mean(cmd <= cm))
+        # a float32 log may round cond(M + D̄) and cond(M) to equal: either side of ``<``
+        lo, hi = float(np.mean(cond_improved(cmd, cm))), float(np.mean((cmd <= cm) & ~md_indefinite(cmd)))
         if lo - _ATOL64 <= a <= hi + _ATOL64:
             return None
         return f"metric {name!r} is {stored!r}, its log gives {lo!r} to {hi!r}"
