@@ -1,7 +1,8 @@
 """The Dask cluster engine (experiments/distributed.py) against a real local cluster: one
 ``dask scheduler`` and two ``dask worker`` processes (``--nworkers 1 --nthreads 1`` each) on
 free ports.  A real campaign and the wrench experiment run through ``--cluster`` are bit
-identical to the local pool's; a worker killed mid-trial loses nothing and duplicates nothing;
+identical to the local pool's, and so is a small study (the --full path in test size); a worker
+killed mid-trial loses nothing and duplicates nothing;
 a trial that keeps killing its workers ends as an error record; Ctrl-C lets the running trials
 finish and cancels the rest; a store the workers cannot
 see is refused before anything runs; the cluster stops without leftover processes."""
@@ -215,6 +216,46 @@ def test_cluster_runs_are_bit_identical_to_the_local_pool(cluster, tmp_path, mon
     n_wrench = _compare_stores(ResultsStore.existing("dask/wrench"), ResultsStore.existing("local/wrench"))
     assert (n_campaign, n_wrench) == (9, 3)  # 3 pairs x 3 controllers; 3 wrench trials
     assert not list(Path("dask").rglob(".cluster-probe-*"))  # the start-up probe files are removed
+
+
+def test_a_full_study_in_test_size_runs_through_the_cluster_as_through_the_local_pool(cluster, tmp_path):
+    """`sweep --full` in test size: the study's [full] table (here 1 s, 3 pairs instead of 75 s,
+    30 pairs), which runs every pair, through DaskExecutor: every point's store is the same as
+    the serial run's, bit for bit (records and logs), diverged trials included."""
+    from dqadmittance.experiments.study import build_definition, open_study, point_frames, run_study
+
+    data = {"study": {"name": "tiny-full", "pairs": "random", "pairs_count": 2, "pairs_seed": 3},
+            "base": {"campaign.trials_per_start": 1, "campaign.duration": 0.5},
+            "full": {"campaign.trials_per_start": 1, "campaign.duration": 1.0},
+            "parameter": [{"name": "link_scale", "keys": ["sim.testbed.link_scale"], "values": [1.0, 1.25]}]}
+    defn = build_definition(data, full=True)
+    assert defn.full and defn.pairs == "all" and defn.base["campaign.duration"] == 1.0
+    on_cluster = open_study(defn, tmp_path / "dask")
+    assert [p.n_pairs for p in on_cluster.points] == [3, 3, 3]  # base, link_scale=1, link_scale=1.25: every pair
+    run = run_study(on_cluster, executor=DaskExecutor(cluster.address, verbose=False), progress=False)
+    assert run.complete and run.ran() == on_cluster.total_trials() == 27
+    assert json.loads((tmp_path / "dask" / "timing.json").read_text())["executor"].startswith("DaskExecutor(")
+    local = open_study(defn, tmp_path / "local")
+    run_study(local, executor=SerialExecutor(), progress=False)
+    statuses = set()
+    for p in on_cluster.points:
+        a, b = on_cluster.store(p), local.store(p)
+        ids = sorted(a.done_ids())
+        assert len(ids) == 9 and ids == sorted(b.done_ids())
+        for tid in ids:
+            ra, rb = a.record(tid), b.record(tid)
+            for key in ("status", "reason", "steps", "stop_step", "metrics", "metrics_error", "request", "events"):
+                assert ra.get(key) == rb.get(key), (p.name, tid, key)
+            statuses.add(ra["status"])
+            with np.load(a.log_path(tid)) as za, np.load(b.log_path(tid)) as zb:
+                assert sorted(za.files) == sorted(zb.files)
+                for name in za.files:
+                    assert za[name].tobytes() == zb[name].tobytes(), (p.name, tid, name)
+    assert "ok" in statuses
+    frames = point_frames(on_cluster)  # what the study report reads: every metric, the long-horizon ones too
+    assert set(frames) == {p.id for p in on_cluster.points}
+    ok = frames[on_cluster.points[0].id].query("status == 'ok'")
+    assert len(ok) and ok["total_d_last_10s"].isna().all() and (ok["total_d"] > 0).all()  # 1 s: no last 10 s
 
 
 # --------------------------------------------------------------------------------------------
