@@ -234,6 +234,20 @@ class _Job:
     log_format: dict[str, Any] | None = None
     derived_fn: Callable[[TrialRequest, Any], dict] | None = None
 
+    def lost_record(self, err: BaseException) -> dict[str, Any]:
+        """The record of this trial when the workers running it kept dying (a cluster's
+        ``KilledWorker``): the error record :func:`execute_trial` writes for a trial that
+        raised (``status = "error"``, an ``.error.json``; the next run retries it)."""
+        record = {
+            **_base_record(self.request),
+            "status": "error",
+            "reason": f"KilledWorker: {err} (the worker processes running this trial died: out of memory, "
+            "killed or a crash in native code); rerun to retry it",
+            "wall_s": None,
+        }
+        ResultsStore(self.store_root).write_error(self.request.id, record)
+        return record
+
 
 def _base_record(req: TrialRequest) -> dict[str, Any]:
     return {

@@ -331,24 +331,15 @@ def software_fingerprint() -> dict[str, str]:
 def lost_trial_record(item: Any, err: BaseException) -> Any:
     """The result of a job whose workers kept dying (Dask's ``KilledWorker``).
 
-    For a trial job (``campaign._Job``) it is the error record the job function itself would
-    have written for a trial that raised: ``status = "error"``, stored as ``.error.json`` (the
-    trial is not finished and the next run retries it).  Any other item: WorkerDiedError.
+    A job that knows what it becomes then (a trial job: its ``lost_record(err)``, the error
+    record the job function itself would have written for a trial that raised: ``status =
+    "error"``, stored as ``.error.json``; the next run retries it) is asked; any other item:
+    WorkerDiedError.
     """
-    from .campaign import _base_record, _Job
-    from .store import ResultsStore
-
-    if not isinstance(item, _Job):
+    lost = getattr(item, "lost_record", None)
+    if lost is None:
         raise WorkerDiedError(f"workers died while running a job: {err}") from err
-    record = {
-        **_base_record(item.request),
-        "status": "error",
-        "reason": f"KilledWorker: {err} (the worker processes running this trial died: out of memory, "
-        "killed or a crash in native code); rerun to retry it",
-        "wall_s": None,
-    }
-    ResultsStore(item.store_root).write_error(item.request.id, record)
-    return record
+    return lost(err)
 
 
 def _wait(client, futures: list, timeout: float | None = None, return_when: str = "ALL_COMPLETED") -> set:
