@@ -111,10 +111,15 @@ DRAW_KEYS = ("seed", "campaign.q0", "campaign.trials_per_start", "campaign.sigma
 _SWEEPABLE_SECTIONS = (*CAMPAIGN_SECTIONS, "robot", "robot_effector")  # the robot: a base key (each point's store names it)
 _HASH_LEN = 8
 
-# CPU seconds per simulated second of one trial, c0 + c1 / Ts (measured on the LWR4+ testbed,
-# 1 ms physics step: 0.02 s/s at Ts = 5 ms, 0.0425 at 2 ms, 0.08 at 1 ms; see the robustness study)
-_COST_C0 = 0.005
-_COST_C1 = 7.5e-5
+# CPU seconds per simulated second of one trial, c0 + c1 / Ts, metrics included (measured with
+# time.process_time on 20 s campaign trials of the LWR4+ testbed, 1 ms physics step, the compiled
+# core loop: 0.012 s/s at Ts = 5 ms, 0.018 at 2 ms, 0.029 at 1 ms; docs/STUDIES.md), plus
+# _COST_TRIAL_S per trial for the rest (the worker's dispatch, the compact log and the record
+# written): the robustness study's 945 trials of 20 s took 442 CPU s (3 min 41 s on 2 cores),
+# 0.23 s per trial above the trials' own 0.24 s
+_COST_C0 = 0.008
+_COST_C1 = 2.1e-5
+_COST_TRIAL_S = 0.23
 
 
 # --------------------------------------------------------------------------------------------
@@ -622,7 +627,7 @@ class Point:
     def cost_s(self) -> float:
         """Estimated CPU seconds of the point's trials."""
         c = self.cfg
-        per_trial = c.campaign.duration * (_COST_C0 + _COST_C1 / c.sim.Ts)
+        per_trial = _COST_TRIAL_S + c.campaign.duration * (_COST_C0 + _COST_C1 / c.sim.Ts)
         return per_trial * len(self.pairs) * len(c.campaign.controllers)
 
     def to_dict(self) -> dict[str, Any]:
