@@ -290,3 +290,100 @@ def test_cli_prints_an_odd_inertia_as_one_warning_line(tmp_path, capsys):
     for line in lines:
         assert line.startswith("dqadmittance: warning: link 'wrist_"), line
     assert "URDFWarning" not in err and ".py:" not in err, err
+
+
+# -- joints off the chain from the base to the effector: dropped with a note ----------------------
+
+#: two prismatic fingers (the second a mimic of the first) on the flange, as a Franka hand's
+FINGERS = """
+  <link name="finger_l"><inertial><origin xyz="0 0.01 0.02"/><mass value="0.015"/><inertia ixx="2e-6" iyy="2e-6" izz="1e-6" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <link name="finger_r"><inertial><origin xyz="0 -0.01 0.02"/><mass value="0.015"/><inertia ixx="2e-6" iyy="2e-6" izz="1e-6" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <joint name="finger_joint1" type="{kind}"><parent link="flange"/><child link="finger_l"/><origin xyz="0 0 0.05" rpy="0 0 0.3"/>
+    <axis xyz="0 1 0"/><limit lower="{lower}" upper="{upper}" velocity="0.2" effort="100"/></joint>
+  <joint name="finger_joint2" type="{kind}"><parent link="flange"/><child link="finger_r"/><origin xyz="0 0 0.05" rpy="0 0 0.3"/>
+    <axis xyz="0 -1 0"/><limit lower="{lower}" upper="{upper}" velocity="0.2" effort="100"/><mimic joint="finger_joint1"/></joint>
+</robot>"""
+ARM6_Q = np.array([0.3, -0.4, 0.8, 0.2, -0.5, 0.1])
+
+
+def _with_fingers(kind: str = "prismatic", lower: str = "0.0", upper: str = "0.04") -> str:
+    return edit("</robot>", FINGERS.format(kind=kind, lower=lower, upper=upper))
+
+
+def _arm_block_of_the_tree(text: str, q_arm: np.ndarray, q_off: dict[str, float]):
+    """M and g of the arm's joints from Pinocchio's model of the whole tree (every joint moving,
+    the off-chain ones at ``q_off``): an independent computation of the locked arm's dynamics."""
+    import pinocchio as pin
+
+    model = pin.buildModelFromXML(text)
+    data = model.createData()
+    q = np.zeros(model.nq)
+    arm = ["shoulder_pan", "shoulder_lift", "elbow", "wrist1", "wrist2", "wrist3"]
+    for name, value in [*zip(arm, q_arm), *q_off.items()]:
+        q[model.joints[model.getJointId(name)].idx_q] = value
+    M = pin.crba(model, data, q)
+    M = np.triu(M) + np.triu(M, 1).T
+    g = pin.computeGeneralizedGravity(model, data, q)
+    idx = [model.joints[model.getJointId(name)].idx_v for name in arm]
+    return M[np.ix_(idx, idx)], g[idx]
+
+
+@pytest.mark.parametrize(
+    "kind, lower, upper, held",
+    [("prismatic", "0.0", "0.04", 0.0), ("revolute", "-0.5", "0.5", 0.0), ("revolute", "0.2", "0.6", 0.2)],
+    ids=["prismatic fingers", "revolute fingers", "revolute fingers, 0 outside the limits"],
+)
+def test_gripper_joints_off_the_chain_are_dropped_with_a_note(kind, lower, upper, held):
+    """A gripper's two fingers on the effector's body (a mimic one among them) are dropped, not
+    refused: one URDFWarning names them and where they are held; the arm keeps its 6 joints and
+    carries the fingers as a rigid load (M and g equal Pinocchio's model of the whole tree with
+    the fingers held there, in both the Pinocchio and the MuJoCo model)."""
+    text = _with_fingers(kind, lower, upper)
+    with pytest.warns(URDFWarning) as record:
+        robot = from_urdf(text, "tcp")
+    (msg,) = [str(w.message) for w in record if issubclass(w.category, URDFWarning)]
+    unit = "m" if kind == "prismatic" else "rad"
+    assert msg.startswith("joints off the chain from the base to the effector link 'tcp' are dropped: "), msg
+    assert f"'finger_joint1' ({kind}, held at {held:g} {unit})" in msg, msg
+    assert f"'finger_joint2' ({kind}, mimic, held at {held:g} {unit})" in msg, msg
+    assert robot.n == 6 and robot.dropped_joints == ("finger_joint1", "finger_joint2")
+    M_tree, g_tree = _arm_block_of_the_tree(text, ARM6_Q, {"finger_joint1": held, "finger_joint2": held})
+    assert np.abs(robot.mass_matrix(ARM6_Q) - M_tree).max() <= 1e-12 * np.abs(M_tree).max()
+    assert np.abs(robot.gravity(ARM6_Q) - g_tree).max() <= 1e-12 * np.abs(g_tree).max()
+    bare = from_urdf(BASE, "tcp")
+    assert np.abs(robot.mass_matrix(ARM6_Q) - bare.mass_matrix(ARM6_Q)).max() > 1e-5  # the fingers' mass counts
+    model = mujoco.MjModel.from_xml_string(robot.mjcf())
+    data = mujoco.MjData(model)
+    data.qpos[:] = ARM6_Q
+    mujoco.mj_forward(model, data)
+    M = np.zeros((6, 6))
+    mujoco.mj_fullM(model, data, M)
+    assert np.abs(M - M_tree).max() <= 1e-10 * np.abs(M_tree).max()
+    assert np.abs(data.qfrc_bias - g_tree).max() <= 1e-10 * np.abs(g_tree).max()
+
+
+def test_a_prismatic_joint_off_an_earlier_link_is_dropped():
+    """Off the chain but not a tool: a sliding cover on link l3 is held at 0, with the note."""
+    text = edit("</robot>", '<link name="slider"><inertial><mass value="0.2"/><inertia ixx="1e-4" iyy="1e-4" izz="1e-4" ixy="0" ixz="0" iyz="0"/></inertial></link>'
+                '<joint name="cover_slide" type="prismatic"><parent link="l3"/><child link="slider"/><axis xyz="0 0 1"/>'
+                '<limit lower="-0.1" upper="0.1" velocity="0.1" effort="10"/></joint></robot>')
+    with pytest.warns(URDFWarning, match=r"dropped: 'cover_slide' \(prismatic, held at 0 m\)"):
+        robot = from_urdf(text, "tcp")
+    assert robot.n == 6 and robot.dropped_joints == ("cover_slide",)
+
+
+@pytest.mark.parametrize(
+    "name, text, needle",
+    [
+        ("a prismatic joint on the chain", edit('name="wrist3" type="revolute"', 'name="wrist3" type="prismatic"'),
+         "joint 'wrist3' is 'prismatic' (<joint type='prismatic'>) on the chain from the base to the effector link 'tcp'"),
+        ("a mimic joint on the chain", edit(ELBOW_AXIS, ELBOW_AXIS + '<mimic joint="shoulder_lift"/>'),
+         "joint 'elbow' is a mimic joint on the chain from the base to the effector link 'tcp'"),
+        ("a revolute branch off an earlier link", edit(L6_JOINT, '<parent link="l4"/><child link="l6"/>'),
+         "not a serial arm: link 'l4' carries the moving branches ['wrist2', 'wrist3']"),
+    ],
+)
+def test_what_the_chain_cannot_hold_is_still_refused(name, text, needle):
+    with pytest.raises(URDFError) as info:
+        from_urdf(text, "tcp")
+    assert needle in str(info.value)

@@ -12,15 +12,19 @@ Two independent readers of the same file:
   runs it (``MujocoPlant(config, robot=...)``).
 
 Fixed joints are merged (Pinocchio: into frames; the MJCF keeps them as bodies with no joint).
-Anything else — a continuous, prismatic, floating or planar joint, a mimic joint, a branch of
-moving joints (a tree) — is refused with :class:`~dqadmittance.errors.URDFError`, and so is a
-malformed or unphysical number, a broken tree, a moving body without mass: the file is checked
-by :mod:`.urdf_check` before Pinocchio or MuJoCo read it.
+The arm is the chain of revolute joints on the path from the base to the effector link; a joint
+off that path (a gripper's fingers: prismatic, mimic) is dropped — held fixed, its links' mass
+counted — with one :class:`~dqadmittance.errors.URDFWarning` naming it. Anything else on the
+path — a continuous, prismatic, floating or planar joint, a mimic joint — and a branch of
+moving joints off an earlier link (a tree) is refused with :class:`~dqadmittance.errors.URDFError`,
+and so is a malformed or unphysical number, a broken tree, a moving body without mass: the file
+is checked by :mod:`.urdf_check` before Pinocchio or MuJoCo read it.
 """
 
 from __future__ import annotations
 
 import os
+import warnings
 import xml.etree.ElementTree as ET
 from pathlib import Path
 from typing import Mapping
@@ -30,11 +34,11 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
-from ..errors import InvalidInputError, URDFError
+from ..errors import InvalidInputError, URDFError, URDFWarning
 from .mjcf import EFFECTOR_SITE, MjcfExtras, mjcf_document, motors_xml
 from .params import RobotParams, _positive_vector, load_lwr4_params
 from .pinocchio_model import effector_placement, joint_placement, link_inertia_in_joint_frame
-from .urdf_check import TOL, check_arm, check_tree, effector_links, number
+from .urdf_check import TOL, _rpy, check_arm, check_tree, effector_links, number, rigid, vector
 
 #: the keys of ``from_urdf(limits=...)``
 LIMIT_KEYS = ("q_min", "q_max", "qd_max", "tau_max")
@@ -61,9 +65,20 @@ def read_urdf(source: str | os.PathLike) -> str:
 class _Chain:
     """What the URDF says of its joints (read with ElementTree: the chain, limits, friction,
     and clear errors before Pinocchio or MuJoCo read it; the structure is checked by
-    :func:`.urdf_check.check_tree`)."""
+    :func:`.urdf_check.check_tree`).
 
-    def __init__(self, text: str):
+    The arm is the chain of revolute joints from the base to the effector link. With an
+    ``effector`` that is a link of the file, every joint on the path from the base to it must
+    be revolute or fixed (not a mimic joint); the joints off that path — a gripper's fingers,
+    prismatic or mimic joints anywhere off it — are *dropped*: listed in :attr:`dropped` and
+    held fixed (:meth:`lock_dropped`). A branch of revolute joints off an earlier link of the
+    chain is still refused (a tree), and so is an effector with revolute joints after it on a
+    single branch (the arm goes on: choose a link after its last joint); two or more moving
+    branches on the effector's rigid body (counting mimic and prismatic ones) are a tool's, and
+    are dropped.
+    """
+
+    def __init__(self, text: str, effector: str | None = None):
         try:
             root = ET.fromstring(text)
         except ET.ParseError as err:
@@ -75,25 +90,41 @@ class _Chain:
         self.tree = tree = check_tree(root)
         self.links = list(tree.links)
         self.joints = tree.joints
-        for name, j in tree.joints.items():
+        path = self._path(effector) if effector in tree.links else None
+        for name in path or ():
+            j = tree.joints[name]
             kind = j.get("type")
             if kind not in ("revolute", "fixed"):
                 raise URDFError(
-                    f"joint {name!r} is {kind!r} (<joint type={kind!r}>): a serial arm of revolute joints is supported "
-                    f"(revolute and fixed joints only; a continuous joint needs limits: make it revolute; remove a "
-                    f"gripper's joints)"
+                    f"joint {name!r} is {kind!r} (<joint type={kind!r}>) on the chain from the base to the effector link "
+                    f"{effector!r}: the chain must be revolute and fixed joints (a continuous joint needs limits: make it "
+                    f"revolute; joints off this chain, such as a gripper's, are dropped)"
                 )
             if j.find("mimic") is not None:
-                raise URDFError(f"joint {name!r} is a mimic joint: not supported (a serial arm of independent joints)")
+                raise URDFError(
+                    f"joint {name!r} is a mimic joint on the chain from the base to the effector link {effector!r}: "
+                    f"not supported (a serial arm of independent joints)"
+                )
         children = {link: [tree.joints[j] for j in names] for link, names in tree.children.items()}
 
-        def moving(j) -> bool:  # a revolute joint at or below joint j
-            return j.get("type") == "revolute" or any(moving(c) for c in children[j.find("child").get("link")])
+        def moving(j) -> bool:  # an independent revolute joint at or below joint j
+            own = j.get("type") == "revolute" and j.find("mimic") is None
+            return own or any(moving(c) for c in children[j.find("child").get("link")])
 
+        def jointed(j) -> bool:  # any joint but a fixed one at or below joint j
+            return j.get("type") != "fixed" or any(jointed(c) for c in children[j.find("child").get("link")])
+
+        # the rigid body the effector rides on (the child of the last revolute joint on its path)
+        tool_body: set[str] = set()
+        if path is not None:
+            last = [j for j in path if tree.joints[j].get("type") == "revolute"]
+            tool_body = set(rigid(tree, tree.child_link(last[-1]) if last else tree.base))
         self.chain: list[str] = []  # the revolute joints from the root out
         link = tree.base
         while True:
             branches = [j for j in children[link] if moving(j)]
+            if link in tool_body and sum(jointed(j) for j in children[link]) > 1:
+                break  # a tool's (a gripper's) branches on the effector's body, mimic joints too: dropped
             if len(branches) > 1:
                 raise URDFError(
                     f"not a serial arm: link {link!r} carries the moving branches {[j.get('name') for j in branches]} "
@@ -105,6 +136,62 @@ class _Chain:
             if branches[0].get("type") == "revolute":
                 self.chain.append(branches[0].get("name"))
             link = branches[0].find("child").get("link")
+        on_chain = set(self.chain)
+        #: the non-fixed joints off the chain (file order): held fixed by :meth:`lock_dropped`
+        self.dropped: list[str] = [n for n, j in tree.joints.items() if j.get("type") != "fixed" and n not in on_chain]
+
+    def _path(self, effector: str) -> list[str]:
+        """The joints from the base to ``effector``, base first."""
+        out, link = [], effector
+        while link in self.tree.parent:
+            j = self.tree.parent[link]
+            out.append(j)
+            link = self.tree.parent_link(j)
+        return out[::-1]
+
+    def lock_dropped(self) -> list[str]:
+        """Make every joint of :attr:`dropped` a fixed joint, held at position 0 (or at the limit
+        nearest 0 where 0 is outside its ``<limit lower upper>``): its links then move with the
+        link it hangs on, one rigid body, their masses counted. Returns one description per
+        joint, ``"'fr3_finger_joint1' (prismatic, held at 0 m)"``."""
+        out = []
+        for name in self.dropped:
+            j = self.joints[name]
+            kind, where = j.get("type"), f"joint {name!r}"
+            mimic = j.find("mimic")
+            q = 0.0
+            tag = j.find("limit")
+            if kind in ("revolute", "prismatic") and tag is not None:
+                lo = number(tag.get("lower", "0"), where, ("limit",), "lower", "a finite number")
+                hi = number(tag.get("upper", "0"), where, ("limit",), "upper", "a finite number")
+                if lo <= hi:
+                    q = min(max(0.0, lo), hi)
+            origin = j.find("origin")
+            if origin is None:
+                origin = ET.SubElement(j, "origin")
+            xyz = vector(origin.get("xyz", "0 0 0"), where, ("origin",), "xyz", "3 finite numbers [m]")
+            rpy = vector(origin.get("rpy", "0 0 0"), where, ("origin",), "rpy", "3 finite numbers [rad]")
+            axis_tag = j.find("axis")
+            axis = np.array([1.0, 0.0, 0.0])
+            if axis_tag is not None and axis_tag.get("xyz") is not None:
+                axis = vector(axis_tag.get("xyz"), where, ("axis",), "xyz", "3 finite numbers")
+                axis = axis / np.linalg.norm(axis)
+            rot = _rpy(rpy)
+            if q != 0.0 and kind == "prismatic":
+                xyz = xyz + rot @ axis * q
+            elif q != 0.0:  # revolute: rotate about the axis by q
+                rot = rot @ pin.AngleAxis(q, axis).matrix()
+                rpy = pin.rpy.matrixToRpy(rot)
+            origin.set("xyz", _fmt(xyz))
+            origin.set("rpy", _fmt(rpy))
+            j.set("type", "fixed")
+            if mimic is not None:
+                j.remove(mimic)
+            unit = "m" if kind == "prismatic" else "rad"
+            what = kind + (", mimic" if mimic is not None else "")
+            out.append(f"{name!r} ({what}, held at {q:g} {unit})" if kind in ("revolute", "prismatic", "continuous")
+                       else f"{name!r} ({what}, held at its origin)")
+        return out
 
     @staticmethod
     def _number(tag, attr: str, joint: str) -> float | None:
@@ -214,25 +301,29 @@ def from_urdf(path: str | os.PathLike, effector: str, *, armature: float | np.nd
         the model: M, C, g from Pinocchio, x, J, J̇ by :mod:`.dq_pinocchio`, limits from the URDF
         ``<limit lower upper velocity effort>``, joint friction ``<dynamics damping friction>``
         (``viscous``, ``coulomb``), and ``mjcf()`` the MuJoCo model from MuJoCo's URDF import;
-        also ``robot.effector`` (the link name) and ``robot.urdf`` (the text read, with the
-        limits in force written into it). ``params`` is ``None`` (no DH table).
+        also ``robot.effector`` (the link name), ``robot.urdf`` (the text read, with the
+        limits in force written into it and the dropped joints made fixed) and
+        ``robot.dropped_joints`` (the joints off the chain, held fixed). ``params`` is ``None`` (no DH table).
 
     Raises:
-        URDFError: not a serial arm of revolute (and fixed) joints, an unknown effector link or
+        URDFError: no serial arm of revolute (and fixed) joints from the base to the effector
+            (a joint off it is dropped, not refused), an unknown effector link or
             one before the last joint, a missing or invalid limit, a malformed or unphysical
             number (mass, inertia, origin, axis), a moving body without mass: every check of
             :mod:`.urdf_check`, made before Pinocchio or MuJoCo read the file.
 
     Warns:
         URDFWarning: a physically odd but valid value, used as written (a link inertia far
-            above a solid body's of its mass and size; see :mod:`.urdf_check`).
+            above a solid body's of its mass and size; see :mod:`.urdf_check`); and, as a
+            note, the joints off the chain from the base to the effector that are dropped (held
+            fixed; ``robot.dropped_joints``), such as a gripper's fingers.
     """
     from ..model import RobotModel
 
     text = read_urdf(path)
-    chain = _Chain(text)
     if not isinstance(effector, str):
         raise InvalidInputError(f"effector must be a link name (str), got {type(effector).__name__}")
+    chain = _Chain(text, effector)
     if effector not in chain.links:
         after = effector_links(chain.tree, chain.chain)
         allowed = f"a link on the last joint {chain.chain[-1]!r}: {', '.join(map(repr, after))}" if after else "a link"
@@ -246,6 +337,14 @@ def from_urdf(path: str | os.PathLike, effector: str, *, armature: float | np.nd
         raise URDFError("the URDF has no revolute joint")
     check_arm(chain.tree, joints, effector)
     lim = _joint_limits(chain, joints, limits)
+    dropped = chain.lock_dropped()
+    if dropped:
+        warnings.warn(
+            f"joints off the chain from the base to the effector link {effector!r} are dropped: {', '.join(dropped)}; "
+            f"their links are held fixed to the link they hang on (their mass counts); the arm is the {n} revolute "
+            f"joints {', '.join(map(repr, joints))}",
+            URDFWarning, stacklevel=2,
+        )
     text = chain.with_limits(lim)
     model = _pinocchio_model(text)
     if list(model.names[1:]) != joints:  # pragma: no cover - the ElementTree walk is Pinocchio's order
@@ -279,6 +378,7 @@ def from_urdf(path: str | os.PathLike, effector: str, *, armature: float | np.nd
     )
     robot.effector = effector
     robot.urdf = text
+    robot.dropped_joints = tuple(chain.dropped)
     return robot
 
 

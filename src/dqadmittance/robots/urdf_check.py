@@ -4,11 +4,16 @@ Pinocchio's URDF parser (urdfdom) reports a malformed number on stderr and goes 
 ``"nan"`` becomes 0), and MuJoCo refuses some tensors only when the simulation is compiled; so
 :func:`~dqadmittance.robots.urdf.from_urdf` checks everything it hands on here first, with
 :class:`~dqadmittance.errors.URDFError` messages that name the link or joint, the element and
-attribute, what is wrong and what is allowed. Two steps:
+attribute, what is wrong and what is allowed. The steps:
 
 * :func:`check_tree` — the structure: named, unique links and joints; every joint's
   ``<parent link>`` and ``<child link>`` an existing link; one parent per link, one root (the
   base), every link reachable from it (no loop, no separate tree).
+* the joint types (in :mod:`.urdf`, which finds the chain): on the path from the base to the
+  effector link, revolute and fixed joints only, no mimic joint; a branch of revolute joints off
+  an earlier link of the chain is a tree (refused); every other joint off the path — a
+  gripper's fingers, prismatic or mimic — is dropped (held fixed) with a
+  :class:`~dqadmittance.errors.URDFWarning` naming it, not refused.
 * :func:`check_arm` — given the chain of revolute joints from the base out and the effector link:
 
   - every link's ``<inertial>``: ``<mass value>`` a finite number ≥ 0 [kg]; ``<inertia ixx ixy
