@@ -17,7 +17,7 @@ from dqadmittance.sim.ideal import IdealPlant
 from dqadmittance.sim.testbed import lwr4_model
 from dqadmittance.sim.trial import TrialSpec, run_trial
 
-NAMES = ("tidfl", "tpid", "tac")
+NAMES = ("tidfl", "tpid", "tac", "tac_nodbar")  # the last: TAC without D̄ (the ablation)
 PINVS = ("paper", "dls")
 # a path whose σ₆(J) crosses DEFAULT_DLS_EPSILON (the damping acts on part of it)
 Q0_NEAR = np.array([0.0, 0.5, 1.4, -0.35, 0.0, 0.3, 0.0])
@@ -131,11 +131,11 @@ def _parts(robot, name, n_class="7"):
     counts = np.zeros(7, dtype=np.int64)
     inner = ctrl._core
     if n_class == "X":  # the Dynamic-size instantiation with the controller's parameters
-        a0 = ctrl.a_hat0 if name == "tac" else np.zeros(7)
+        a0 = ctrl.a_hat0 if name in ("tac", "tac_nodbar") else np.zeros(7)
         inner = _core.InnerLoopX(KINDS[name], ctrl.Ts, ctrl._kp, ctrl._kd, ctrl._ki, ctrl.integral_limit,
                                  *ctrl._pinv_args, ctrl.null_space_damping, a0)
-        if name == "tac":
-            inner.set_tac(ctrl.alpha, ctrl.L, ctrl.Lambda, ctrl._fig3)
+        if name in ("tac", "tac_nodbar"):
+            inner.set_tac(ctrl.alpha, ctrl.L, ctrl.Lambda, ctrl._fig3, ctrl.conditioning, ctrl.rate_limit, ctrl.clip_to_region)
     loop = getattr(_core, "ClosedLoop" + n_class)(adm._core, inner, robot.tau_max, counts)
     log = np.zeros((5, loop.width))
     loop.bind_log(log)
@@ -144,7 +144,7 @@ def _parts(robot, name, n_class="7"):
 
 
 def _state(adm, ctrl):
-    return adm._state.copy(), adm._x_c_vec.copy(), ctrl.integral.copy(), (ctrl.a_hat.copy() if ctrl.name == "tac" else None)
+    return adm._state.copy(), adm._x_c_vec.copy(), ctrl.integral.copy(), (ctrl.a_hat.copy() if ctrl.name in ("tac", "tac_nodbar") else None)
 
 
 def _same(s1, s2):

@@ -13,5 +13,6 @@ def arm():
 
 @pytest.fixture(scope="session")
 def converged_runs(arm):
-    """One 30 s free-motion run per controller on the ideal plant (shared by several tests)."""
-    return {name: run_loop(arm, name, **CONTRACT_OPTIONS) for name in ("tidfl", "tpid", "tac")}
+    """One 30 s free-motion run per controller on the ideal plant (shared by several tests):
+    the paper's three and TAC without D̄ (the ablation)."""
+    return {name: run_loop(arm, name, **CONTRACT_OPTIONS) for name in ("tidfl", "tpid", "tac", "tac_nodbar")}

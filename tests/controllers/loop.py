@@ -23,6 +23,7 @@ TOLERANCES = {
     "tidfl": {"final_d": 1e-4, "final_xd": 1e-3, "max_d": 0.05},
     "tpid": {"final_d": 1e-4, "final_xd": 1e-3, "max_d": 0.05},
     "tac": {"final_d": 1e-4, "final_xd": 1e-3, "max_d": 0.05},
+    "tac_nodbar": {"final_d": 1e-4, "final_xd": 1e-3, "max_d": 0.05},
 }
 
 

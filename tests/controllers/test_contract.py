@@ -75,7 +75,7 @@ def test_non_finite_torque_raises(arm):
 
 
 def test_unknown_controller_lists_valid_names():
-    with pytest.raises(UnknownNameError, match="known: tac, tidfl, tpid"):
+    with pytest.raises(UnknownNameError, match="known: tac, tac_nodbar, tidfl, tpid"):
         make_controller("pid")
 
 
@@ -93,6 +93,12 @@ def test_unknown_controller_lists_valid_names():
         ("tac", {"a_hat0": np.ones(3)}, "a_hat0"),
         ("tac", {"projection": "magic"}, "projection must be one of"),
         ("tac", {"Ts": -1}, "Ts must be"),
+        ("tac", {"rate_limit": 0.0}, "rate_limit must be"),
+        ("tac", {"rate_limit": np.inf}, "rate_limit must be"),
+        ("tac", {"clip_to_region": "yes"}, "clip_to_region must be True or False"),
+        ("tac_nodbar", {"alpha": 0.0}, "alpha"),
+        ("tac_nodbar", {"Lambda": 1.0}, "unknown option.*'Lambda'.*tac_nodbar"),
+        ("tac_nodbar", {"a_hat0": np.ones(7)}, "unknown option.*'a_hat0'"),
     ],
 )
 def test_bad_options_rejected(name, kwargs, match):

@@ -109,3 +109,28 @@ def test_tac_null_space_drift_without_damping(arm):
     speed = np.linalg.norm(np.diff(log.q, axis=0), axis=1) / 0.005
     assert speed[-200:].mean() > 2 * speed[1800:2000].mean()
     assert log.d[-1] > 1e-4
+
+
+def test_tac_without_dbar_converges_with_exactly_no_conditioning(converged_runs):
+    """The ablation (TAC with D̄ ≡ 0) on the ideal plant: it converges (test_contract), â stays
+    exactly 0, M + D̄ is M at every step, and it is not the TAC run (D̄ changes the trajectory)."""
+    log, tac = converged_runs["tac_nodbar"], converged_runs["tac"]
+    assert not np.any(_diag_array(log, "a_hat")) and not np.any(_diag_array(log, "projected"))
+    assert np.array_equal(_diag_array(log, "cond_MD"), _diag_array(log, "cond_M"))
+    assert not _diag_array(log, "md_indefinite").any() and not _diag_array(tac, "md_indefinite").any()
+    assert np.abs(log.q - tac.q).max() > 1e-6
+
+
+def test_tac_without_dbar_is_not_tidfl_or_tpid(arm):
+    """The ablation's law is not one of the paper's other two (docs/CONTROLLERS.md): away from
+    equilibrium the three give different torques for the same state and reference."""
+    from dqadmittance.controllers import make_controller
+
+    from .loop import Q0, Q_D
+    from .test_contract import _reference_at
+
+    q, dq = Q0 + 0.05, np.full(7, 0.1)
+    terms = arm.terms(q, dq)
+    ref = _reference_at(arm, Q_D)
+    tau = {n: make_controller(n).step(q, dq, ref, terms, 0).tau for n in ("tac_nodbar", "tidfl", "tpid")}
+    assert np.abs(tau["tac_nodbar"] - tau["tidfl"]).max() > 1e-3 and np.abs(tau["tac_nodbar"] - tau["tpid"]).max() > 1e-3

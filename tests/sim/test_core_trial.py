@@ -61,13 +61,29 @@ def both(spec, loops_run=None, **kwargs):
     return core, py
 
 
-@pytest.mark.parametrize("name", ["tidfl", "tpid", "tac"])
+@pytest.mark.parametrize("name", ["tidfl", "tpid", "tac", "tac_nodbar"])
 def test_core_equals_python_payload_trial_lwr4(loops_run, name):
     core, py = both(TrialSpec(controller=name, duration=1.0, testbed="lwr4", payload=PAYLOAD), loops_run)
     assert core.meta["status"] == "ok" and len(core) == 200
     assert assert_same_log(core, py) == 0.0
     force = np.linalg.norm(core.wrench_eff[:, :3], axis=1)  # the payload really was on the sensor
     assert force[(core.t > 0.5) & (core.t < 0.75)].mean() > 3.0
+
+
+def test_core_equals_python_with_tacs_departures_on(loops_run):
+    """TAC's options that are not the paper's (rate_limit, clip_to_region) reach the core loop:
+    the same log as the Python fused loop, and not the default TAC's."""
+    opts = {"rate_limit": 0.5, "clip_to_region": True}
+    core, py = both(TrialSpec(controller="tac", duration=1.0, testbed="lwr4", payload=PAYLOAD, controller_options=opts),
+                    loops_run)
+    assert core.meta["status"] == "ok" and assert_same_log(core, py) == 0.0
+    plain = run_trial(TrialSpec(controller="tac", duration=1.0, testbed="lwr4", payload=PAYLOAD))
+    assert not np.array_equal(core.diag_a_hat, plain.diag_a_hat)
+    beta_min, beta_max = core.diag_beta_min[:-1, None], core.diag_beta_max[:-1, None]
+    assert np.all((core.diag_a_hat[1:] >= beta_min - 1e-12) & (core.diag_a_hat[1:] <= beta_max + 1e-12))  # in Ω
+    limited = run_trial(TrialSpec(controller="tac", duration=1.0, testbed="lwr4", payload=PAYLOAD,
+                                  controller_options={"rate_limit": 0.5}))
+    assert np.abs(np.diff(limited.diag_a_hat, axis=0)).max() <= 0.5 * 0.005 * (1 + 1e-9)  # |â̇| ≤ 0.5
 
 
 def test_core_equals_python_panda_preset(loops_run):

@@ -87,7 +87,11 @@ from typing import Any, Mapping
 
 from ..errors import ConfigError
 
+#: the paper's three inner loops: every experiment's default
 CONTROLLERS = ("tidfl", "tpid", "tac")
+#: what an experiment's ``controllers`` may name: the paper's three and the ablation
+#: ``"tac_nodbar"`` (TAC without D̄, not in the paper; docs/CONTROLLERS.md)
+CONTROLLER_CHOICES = CONTROLLERS + ("tac_nodbar",)
 PLANTS = ("mujoco", "ideal")
 N_JOINTS = 7
 
@@ -463,6 +467,15 @@ class TacConfig:
         "fig3", kind="str", choices=("fig3", "eq26"),
         doc="projection flag of eq. 26: fig3 (Fig. 3's reading, default) or eq26 (the text as printed)",
     )
+    rate_limit: float = _spec(
+        0.0, kind="float", lo=0.0, hi=1e12,
+        doc="not in the paper: bound on |d a_hat_i/dt| [kg m^2/s] (a bounded update); 0 = no bound (the paper, default)",
+    )
+    clip_to_region: bool = _spec(
+        False, kind="bool",
+        doc="not in the paper: clip each a_hat_i into its sub-interval of Omega after every update (a discrete-time "
+        "projection); false = the paper (default)",
+    )
 
 
 @dataclass(frozen=True)
@@ -477,7 +490,7 @@ class WrenchConfig:
     attach_time: float = _spec(0.0, kind="float", lo=0.0, doc="time the object is placed [s] (paper: at the start)")
     remove_time: float = _spec(35.0, kind="float", gt=0.0, doc="time the object is removed [s]")
     duration: float = _spec(50.0, kind="float", gt=0.0, hi=3600.0, doc="trial length [s]")
-    controllers: tuple[str, ...] = _spec(default_factory=lambda: CONTROLLERS, kind="names", choices=CONTROLLERS, doc="inner loops to run")
+    controllers: tuple[str, ...] = _spec(default_factory=lambda: CONTROLLERS, kind="names", choices=CONTROLLER_CHOICES, doc="inner loops to run (default: the paper's three; tac_nodbar: TAC without D̄, the ablation)")
     sensor_faults: Mapping[str, Any] = _spec(default_factory=Table, kind="table", entries=_fault_entries, doc=FAULTS_DOC)
 
 
@@ -500,7 +513,7 @@ class CampaignConfig:
     screen: bool = _spec(False, kind="bool", doc="optional, off by default (the paper's Section 5.3 draws every pair): also reject draws whose reference path meets a kinematic singularity (see experiments/screening.py); on, it removes the draws where controllers differ most in failing")
     screen_sigma_min: float = _spec(0.02, kind="float", gt=0.0, hi=1.0, doc="kinematic screen: smallest allowed 6th singular value of the pose Jacobian")
     duration: float = _spec(75.0, kind="float", gt=0.0, hi=3600.0, doc="trial length T [s]")
-    controllers: tuple[str, ...] = _spec(default_factory=lambda: CONTROLLERS, kind="names", choices=CONTROLLERS, doc="inner loops to compare")
+    controllers: tuple[str, ...] = _spec(default_factory=lambda: CONTROLLERS, kind="names", choices=CONTROLLER_CHOICES, doc="inner loops to compare (default: the paper's three; tac_nodbar: TAC without D̄, the ablation, judged against TAC by the D̄ claims)")
     sensor_faults: Mapping[str, Any] = _spec(default_factory=Table, kind="table", entries=_fault_entries, doc=FAULTS_DOC)
 
 
@@ -539,7 +552,7 @@ class ContactConfig:
     contact_threshold: float = _spec(
         0.01, kind="float", gt=0.0, hi=1e3, doc="in contact: normal force above this [N] (bounces = contact-off intervals)"
     )
-    controllers: tuple[str, ...] = _spec(default_factory=lambda: CONTROLLERS, kind="names", choices=CONTROLLERS, doc="inner loops to run")
+    controllers: tuple[str, ...] = _spec(default_factory=lambda: CONTROLLERS, kind="names", choices=CONTROLLER_CHOICES, doc="inner loops to run (default: the paper's three; tac_nodbar: TAC without D̄, the ablation)")
 
 
 LOG_KINDS = ("compact", "full")
@@ -1147,6 +1160,7 @@ def describe_keys() -> list[tuple[str, Any, str]]:
 __all__ = [
     "AdmittanceConfig",
     "CONTROLLERS",
+    "CONTROLLER_CHOICES",
     "CampaignConfig",
     "ContactConfig",
     "ExperimentConfig",

@@ -48,7 +48,7 @@ class TrialRequest:
     Attributes:
         id: unique within its results store (file stem of the log).
         experiment: ``"wrench"`` or ``"campaign"``.
-        controller: ``"tidfl" | "tpid" | "tac"``.
+        controller: ``"tidfl" | "tpid" | "tac" | "tac_nodbar"`` (TAC without D̄, the ablation).
         q0: initial configuration [rad], (7,); x_c(0) = x(0) = fkm(q0).
         q_d: desired configuration [rad] (x_d = fkm(q_d)); ``None``: x_d = x(0) (wrench).
         duration: trial length [s].
@@ -61,7 +61,8 @@ class TrialRequest:
         testbed: ``sim.testbed``, overrides of the preset's ``TestbedConfig`` fields (plain,
             JSON-able); the trial's testbed is ``get_preset(preset).replace(**testbed)``.
         admittance: ``{"M_d", "B_d", "K_d"}`` (each × I6).
-        gains: the ``gains`` section; tac: the ``tac`` section (used by TAC only).
+        gains: the ``gains`` section; tac: the ``tac`` section (used by TAC; TAC without D̄ takes
+            its ``alpha`` only).
         sensor_faults: the sensor faults the bench injects (``campaign.sensor_faults`` /
             ``wrench.sensor_faults``: ``SensorFault`` dicts, carried to ``TrialSpec.sensor_faults``);
             default none (the paper). Left out of :meth:`to_dict` when empty, so the requests of
@@ -114,11 +115,18 @@ class TrialRequest:
         }
         if g.get("pinv", "paper") != "paper":  # the paper's inverse adds no option (its specs stay as they were)
             opts.update(pinv=g["pinv"], dls_epsilon=g["dls_epsilon"], dls_lambda_max=g["dls_lambda_max"])
+        t = self.tac
         if self.controller == "tac":
-            t = self.tac
             opts.update(
                 alpha=t["alpha"], L=t["L"], a_hat0=list(t["a_hat0"]), Lambda=list(t["Lambda"]), projection=t["projection"]
             )
+            # the departures add an option only where they are on (the paper's specs stay as they were)
+            if t.get("rate_limit", 0.0):
+                opts["rate_limit"] = t["rate_limit"]
+            if t.get("clip_to_region", False):
+                opts["clip_to_region"] = True
+        elif self.controller == "tac_nodbar":  # TAC without D̄: TAC's α, no adaptation
+            opts["alpha"] = t["alpha"]
         return opts
 
 

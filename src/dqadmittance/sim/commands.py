@@ -448,7 +448,8 @@ def register(subparsers) -> None:
         "  dqadmittance report sim-out        # figures of the trial",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("--controller", choices=CONTROLLER_NAMES, default="tac", help="inner loop (default tac)")
+    p.add_argument("--controller", choices=CONTROLLER_NAMES, default="tac",
+                   help="inner loop (default tac; tac_nodbar: TAC without D̄, the ablation, not in the paper)")
     p.add_argument("--duration", type=float, default=10.0, help="simulated time [s] (default 10)")
     p.add_argument("--q0", help="start configuration [rad] (default the paper's 0 0.5 1.5708 -1.5708 0 0 0)", **_floats7("q0"))
     target = p.add_mutually_exclusive_group()
