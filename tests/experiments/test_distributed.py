@@ -218,23 +218,35 @@ def test_cluster_runs_are_bit_identical_to_the_local_pool(cluster, tmp_path, mon
     assert not list(Path("dask").rglob(".cluster-probe-*"))  # the start-up probe files are removed
 
 
-def test_a_full_study_in_test_size_runs_through_the_cluster_as_through_the_local_pool(cluster, tmp_path):
-    """`sweep --full` in test size: the study's [full] table (here 1 s, 3 pairs instead of 75 s,
-    30 pairs), which runs every pair, through DaskExecutor: every point's store is the same as
-    the serial run's, bit for bit (records and logs), diverged trials included."""
-    from dqadmittance.experiments.study import build_definition, open_study, point_frames, run_study
+def test_a_full_study_in_test_size_runs_through_the_cluster_as_through_the_local_pool(cluster, tmp_path, capsys):
+    """`sweep --full --cluster` in test size: the study's [full] table (here 1 s, 3 pairs instead
+    of 75 s, 30 pairs), which runs every pair, through DaskExecutor: every point's store is the
+    same as the serial run's, bit for bit (records and logs, diverged trials included)."""
+    from dqadmittance.experiments.study import build_definition, existing_study, open_study, point_frames, run_study
 
+    (tmp_path / "tiny.toml").write_text(
+        '[study]\nname = "tiny-full"\npairs = "random"\npairs_count = 2\npairs_seed = 3\n'
+        '[base]\n"campaign.trials_per_start" = 1\n"campaign.duration" = 0.5\n'
+        '[full]\n"campaign.trials_per_start" = 1\n"campaign.duration" = 1.0\n'
+        '[[parameter]]\nname = "link_scale"\nkeys = ["sim.testbed.link_scale"]\nvalues = [1.0, 1.25]\n')
+    assert main(["sweep", "--config", str(tmp_path / "tiny.toml"), "--full", "--cluster", cluster.address, "--no-report",
+                 "--no-progress", "--out", str(tmp_path / "dask")]) == 0
+    text = capsys.readouterr().out
+    assert "study tiny-full: 3 points, 27 trials" in text and "pairs: every pair of the campaign (3)" in text
+    assert "27/27 trials finished, 27 run now" in text
+    on_cluster = existing_study(tmp_path / "dask")
+    assert on_cluster.definition.full and [p.n_pairs for p in on_cluster.points] == [3, 3, 3]  # every pair
+    assert json.loads((tmp_path / "dask" / "timing.json").read_text())["executor"].startswith("DaskExecutor(")
     data = {"study": {"name": "tiny-full", "pairs": "random", "pairs_count": 2, "pairs_seed": 3},
             "base": {"campaign.trials_per_start": 1, "campaign.duration": 0.5},
             "full": {"campaign.trials_per_start": 1, "campaign.duration": 1.0},
             "parameter": [{"name": "link_scale", "keys": ["sim.testbed.link_scale"], "values": [1.0, 1.25]}]}
     defn = build_definition(data, full=True)
-    assert defn.full and defn.pairs == "all" and defn.base["campaign.duration"] == 1.0
-    on_cluster = open_study(defn, tmp_path / "dask")
-    assert [p.n_pairs for p in on_cluster.points] == [3, 3, 3]  # base, link_scale=1, link_scale=1.25: every pair
-    run = run_study(on_cluster, executor=DaskExecutor(cluster.address, verbose=False), progress=False)
-    assert run.complete and run.ran() == on_cluster.total_trials() == 27
-    assert json.loads((tmp_path / "dask" / "timing.json").read_text())["executor"].startswith("DaskExecutor(")
+    assert defn.to_dict() == on_cluster.definition.to_dict() and defn.pairs == "all"
+    # the same study through DaskExecutor from the library, resumed: nothing left to run
+    again = run_study(open_study(defn, tmp_path / "dask"), executor=DaskExecutor(cluster.address, verbose=False),
+                      progress=False)
+    assert again.complete and again.ran() == 0
     local = open_study(defn, tmp_path / "local")
     run_study(local, executor=SerialExecutor(), progress=False)
     statuses = set()

@@ -388,6 +388,9 @@ def test_cli_sweep_errors(tmp_path, capsys):
     rc = cli.main(["sweep", "--study", "robustness", "--set", "campaign.trials_per_start=1", "--dry-run"])
     assert rc == 2 and "pairs_count = 15 but the campaign has only 3 pairs" in capsys.readouterr().err
     assert not (tmp_path / "dry").exists()  # a dry run writes nothing
+    rc = cli.main(["sweep", "--study", "friction_link", "--cluster", "head:8786", "--out", str(tmp_path / "c")])
+    assert rc == 2 and "did you mean tcp://head:8786" in capsys.readouterr().err
+    assert not (tmp_path / "c").exists()  # refused before the study folder is made
 
 
 def test_cli_sweep_runs_a_tiny_real_study_and_resumes(tmp_path, capsys):

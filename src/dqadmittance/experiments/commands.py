@@ -300,7 +300,6 @@ def _cmd_config(args: argparse.Namespace) -> int:
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
     from .config import parse_assignment
-    from .executors import make_executor
     from .study import Study, describe, grid_definition, load_study_file, open_study, run_study, shipped_study_path, study_points
 
     sources = [bool(args.config), bool(args.study), bool(args.grid)]
@@ -321,12 +320,13 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         for note in study.notes():
             print(f"note: {note}")
         return 0
+    executor = _executor(args)  # a bad --cluster address or an unreachable scheduler: refused before the folder is touched
     study = open_study(defn, out)
     print(describe(study))
     for note in study.notes():
         print(f"note: {note}")
     with _resume_hint(out):
-        result = run_study(study, executor=make_executor(args.jobs), progress=not args.no_progress)
+        result = run_study(study, executor=executor, progress=not args.no_progress)
     for p in study.points:
         s = result.summaries[p.id]
         if s.errors or s.diverged or not s.complete:
@@ -402,18 +402,25 @@ def register(subparsers) -> None:
         "in the same --out, then the study report (per claim of the paper: effect and CI against each parameter).",
     )
     p.add_argument("--config", metavar="FILE", help="study TOML file (see dqadmittance.experiments.study)")
-    p.add_argument("--study", metavar="NAME", help="a study shipped with the package (robustness)")
+    p.add_argument("--study", metavar="NAME", help="a study shipped with the package (robustness, dls, friction_link; docs/STUDIES.md)")
     add_robot_options(p)
     p.add_argument("--grid", action="append", default=[], metavar="KEY=V1,V2,...",
                    help="sweep KEY over the values (repeatable: the Cartesian product; KEY1+KEY2=... sets keys together)")
     p.add_argument("--one-at-a-time", action="store_true", help="with --grid: vary one parameter at a time around the base")
-    p.add_argument("--full", action="store_true", help="the paper-sized study: 30 pairs per point, 75 s trials (a cluster's work)")
+    p.add_argument("--full", action="store_true", help="the paper-sized study: every pair (30) per point, 75 s trials (a cluster's work: --cluster)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override one configuration key of every point (the study's base), e.g. --set campaign.duration=10")
     p.add_argument("--dry-run", action="store_true", help="print the points and the estimated cost; run nothing")
     p.add_argument("--no-report", action="store_true", help="run the trials only")
     p.add_argument("--out", metavar="DIR", help=f"study directory (default {DEFAULT_OUT}/study/NAME); an existing one is resumed")
     p.add_argument("--jobs", "-j", type=int, metavar="J", help="parallel trials (default: every usable core; 1 = in this process)")
+    from .distributed import DEFAULT_CONNECT_TIMEOUT, MAX_CONNECT_TIMEOUT
+
+    p.add_argument("--cluster", metavar="ADDRESS",
+                   help="run the trials on a Dask cluster: SCHEME://HOST:PORT, e.g. tcp://HOST:8786 (--out on a filesystem "
+                   "every worker mounts under the same path; docs/DISTRIBUTED.md)")
+    p.add_argument("--cluster-timeout", type=_cluster_timeout, metavar="S",
+                   help=f"with --cluster: seconds to reach the scheduler (default {DEFAULT_CONNECT_TIMEOUT:g}, at most {MAX_CONNECT_TIMEOUT:g})")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_sweep)
 
