@@ -396,3 +396,83 @@ def test_failures_included_small_and_degenerate_inputs():
     two = _fi(frame(8)[lambda d: d["controller"] != "tidfl"])
     assert two.loc["err_total_d_tidfl>tpid", "verdict"] == "undecided" and two.loc["err_total_d_tidfl>tpid", "n_pairs"] == 0
     assert two.loc["err_total_d_tpid≈tac", "n_pairs"] == 8
+
+
+# ------------------------------------------------------------------------------------------
+# the ablation of D̄ (TAC against TAC without D̄) and an indefinite M + D̄
+
+
+def _with_ablation(n, *, nodbar_scale=1.3, nodbar_fails=(), tac_fails=(), seed=3):
+    """frame(n) with a "tac_nodbar" row per pair: TAC's metrics times ``nodbar_scale`` (a little
+    noise), failing on ``nodbar_fails``; TAC failing on ``tac_fails``."""
+    df = frame(n, statuses={("tac", p): ("diverged", "speed") for p in tac_fails})
+    rng = np.random.default_rng(seed)
+    tac = df[df["controller"] == "tac"]
+    extra = []
+    for _, r in tac.iterrows():
+        p = int(r["pair"])
+        row = {"id": f"campaign-tac_nodbar-{p:03d}", "controller": "tac_nodbar", "pair": p, "status": "ok", "reason": "",
+               "cond_frac_improved": 0.0, "cond_ratio_median": 1.0}
+        base = {m: (r[m] if r["status"] == "ok" else 1.0) for m in METRIC_NAMES}
+        for m in METRIC_NAMES:
+            row[m] = base[m] * nodbar_scale * rng.lognormal(0.0, 0.02)
+        if p in nodbar_fails:
+            row.update({"status": "diverged", "reason": "speed", **{m: math.nan for m in METRIC_NAMES}})
+        extra.append(row)
+    return pd.concat([df, pd.DataFrame(extra)], ignore_index=True)
+
+
+def test_ablation_claims_are_judged_when_both_tacs_are_there_and_leave_the_papers_claims_as_they_were():
+    from dqadmittance.analysis.claims import ABLATION_CLAIMS
+
+    paper_only = frame(20)
+    four = _with_ablation(20, nodbar_fails=(1, 4, 7, 9, 12, 15, 17, 19))
+    assert not any(c.startswith("dbar_") for c in evaluate_claims(paper_only, n_boot=300)["claim"])
+    cl = evaluate_claims(four, n_boot=300).set_index("claim")
+    assert list(cl.index[-len(ABLATION_CLAIMS):]) == [c.claim for c in ABLATION_CLAIMS]
+    # the paper's claims: the same rows, as if the ablation's trials (and its failures) were not there
+    ref = evaluate_claims(paper_only, n_boot=300).set_index("claim")
+    pd.testing.assert_frame_equal(cl.loc[ref.index], ref)
+    # TAC's metrics are 1/1.3 of the ablation's on the 12 pairs both finished: every "D̄ improves" holds
+    for c in ABLATION_CLAIMS:
+        if c.metric == "failure":
+            continue
+        assert cl.loc[c.claim, "verdict"] == "holds", c.claim
+        assert cl.loc[c.claim, "n_pairs"] == 12 and cl.loc[c.claim, "effect"] == pytest.approx(1 / 1.3, rel=0.05)
+        # one comparison per metric: Holm over one test is the raw p
+        assert cl.loc[c.claim, "p_adjusted"] == cl.loc[c.claim, "p_wilcoxon"]
+    # the ablation fails on 8 of 20 pairs, TAC on none: exact McNemar p = 2 · 0.5^8
+    f = cl.loc["dbar_fail_tac<nodbar"]
+    assert f["verdict"] == "holds" and f["n_pairs"] == 20 and f["effect"] == pytest.approx(-8 / 20)
+    assert f["p_adjusted"] == pytest.approx(2 * 0.5**8) == st.binomtest(0, 8, 0.5).pvalue
+    # and with failures included (the ablation its own family there too)
+    from dqadmittance.analysis.claims import evaluate_claims_failures_included
+
+    fi = evaluate_claims_failures_included(four, n_boot=300, claims=CLAIMS + ABLATION_CLAIMS).set_index("claim")
+    ref_fi = evaluate_claims_failures_included(paper_only, n_boot=300).set_index("claim")
+    pd.testing.assert_frame_equal(fi.loc[ref_fi.index], ref_fi)
+    assert fi.loc["dbar_total_d_tac<nodbar", "n_pairs"] == 20 and fi.loc["dbar_fail_tac<nodbar", "verdict"] == "holds"
+
+
+def test_ablation_failure_claim_reverses_when_dbar_fails_more_and_is_undecided_on_a_tie():
+    cl = evaluate_claims(_with_ablation(20, tac_fails=(0, 2, 3, 5, 8, 11, 13, 16)), n_boot=300).set_index("claim")
+    assert cl.loc["dbar_fail_tac<nodbar", "verdict"] == "reverses"
+    even = evaluate_claims(_with_ablation(20, tac_fails=(0, 2), nodbar_fails=(5, 8)), n_boot=300).set_index("claim")
+    assert even.loc["dbar_fail_tac<nodbar", "verdict"] == "undecided"  # 2 against 2: no evidence either way
+    worse = evaluate_claims(_with_ablation(20, nodbar_scale=0.7), n_boot=300).set_index("claim")
+    assert worse.loc["dbar_total_d_tac<nodbar", "verdict"] == "reverses"
+
+
+def test_an_indefinite_m_plus_dbar_reverses_always_smaller_and_is_named_in_the_note():
+    df = frame(10, statuses={("tac", 4): ("diverged", "joint 5 speed")})
+    df["md_indefinite_steps"] = np.where(df["controller"] == "tac", 0.0, math.nan)
+    # a diverged TAC trial (out of the complete pairs) left the positive-definite set
+    df.loc[(df["controller"] == "tac") & (df["pair"] == 4), "md_indefinite_steps"] = 3.0
+    row = evaluate_claims(df, n_boot=300).set_index("claim").loc["cond_always_smaller"]
+    assert row["verdict"] == "holds" and row["n_pairs"] == 9  # the complete pairs do not have it ...
+    assert "not positive definite at some step in 1 of 10 TAC trials" in row["note"]  # ... the note names it
+    assert "campaign-tac-004 (diverged, 3 steps)" in row["note"]
+    # on a complete pair it reverses the claim, even where the fraction was (wrongly) 1
+    df.loc[(df["controller"] == "tac") & (df["pair"] == 6), "md_indefinite_steps"] = 1.0
+    row = evaluate_claims(df, n_boot=300).set_index("claim").loc["cond_always_smaller"]
+    assert row["verdict"] == "reverses" and "2 of 10 TAC trials (any status; 1 of them in this claim's trials)" in row["note"]

@@ -78,6 +78,25 @@ equivalence margin (``equivalence_margin``, default 0.10, i.e. the ratio interva
   for matched proportions, 0.5 added to each cell): reverses if ``p < alpha`` and ``a`` fails
   more often; holds if the interval's upper end is ≤ ``failure_margin`` (default 0.10, a
   non-inferiority margin on the rate difference); otherwise undecided.
+* failure claims ``"a < b"`` (``a`` fails *less* often than ``b``): holds if ``p < alpha`` and
+  ``a`` fails less often; reverses if ``p < alpha`` and ``a`` fails more often; otherwise
+  undecided (a non-significant difference is no evidence either way).
+
+The ablation of D̄ (:data:`ABLATION_CLAIMS`, not the paper's)
+-------------------------------------------------------------
+Where the frame has both ``"tac"`` and ``"tac_nodbar"`` (TAC without D̄), the claims "D̄
+improves the error / the control signal / failures" are judged by the same rules, as their
+own family: on the pairs where *those two* finished ``"ok"`` (their complete pairs, whatever
+the paper's other controllers did), one comparison per metric (so no multiplicity adjustment
+within a metric: Holm over one test is the raw p), the exact McNemar test on their decided
+pairs.  The paper's claims are judged without the ablation's trials, exactly as without them.
+
+The conditioning claim "= 1" also reverses where a TAC trial of its basis had M + D̄ not
+positive definite at some step (``md_indefinite_steps > 0``, an indefinite step is never an
+improvement: :func:`dqadmittance.analysis.metrics.cond_improved`); its note counts such TAC
+trials over *every* TAC trial of the frame, any status, with their ids (they are listed in the
+report), so a diverged trial that left the positive-definite set is named even where the
+complete-pairs rule leaves it out of the verdict.
 
 With fewer than ``min_pairs`` (default 5) complete pairs a claim's interval is NaN, its verdict
 ``"undecided"`` and its ``note`` says why; the p-values are still reported where they exist.
@@ -118,6 +137,8 @@ __all__ = [
     "SEPARATE_STATUSES",
     "Claim",
     "CLAIMS",
+    "ABLATION",
+    "ABLATION_CLAIMS",
     "adjust_p",
     "agresti_min_interval",
     "cochrans_q",
@@ -147,7 +168,9 @@ FAILURE_STATUSES: tuple[str, ...] = ("diverged", "safety_stop")
 #: Listed separately, never a controller failure.
 SEPARATE_STATUSES: tuple[str, ...] = ("sensor_fault",)
 _DECIDED = (OK_STATUS, *FAILURE_STATUSES)
-_LABEL = {"tidfl": "TIDFL", "tpid": "TPID", "tac": "TAC"}
+_LABEL = {"tidfl": "TIDFL", "tpid": "TPID", "tac": "TAC", "tac_nodbar": "TAC w/o D̄"}
+#: the ablation of D̄: TAC against TAC without D̄ (:data:`ABLATION_CLAIMS`)
+ABLATION: tuple[str, str] = ("tac", "tac_nodbar")
 #: The column (and record key) that marks a trial with faults injected by the bench.
 FAULT_INJECTED = "fault_injected"
 _FT = ("fx", "fy", "fz", "mx", "my", "mz")
@@ -775,6 +798,32 @@ CLAIMS: tuple[Claim, ...] = tuple(
     ]
 )
 
+
+
+def _ablation_claims() -> list[Claim]:
+    src = "ablation (not in the paper): TAC vs TAC without D̄, paired"
+    out = []
+    words = {"total_d": "total error ∫d", "mean_d": "mean error μ(d)", "max_d": "maximum error max d",
+             "total_u": "control effort ∫‖u‖", "mean_u": "mean control signal μ‖u‖", "max_u": "maximum control signal max‖u‖"}
+    for m, w in words.items():
+        kind = "error" if m.endswith("_d") else "control signal"
+        out.append(Claim(f"dbar_{m}_tac<nodbar", f"D̄ improves the {kind}: TAC has a smaller {w} than TAC without D̄", m,
+                         "tac", "tac_nodbar", "a < b", src))
+    out.append(Claim("dbar_fail_tac<nodbar", "D̄ improves failures: TAC fails (diverges / safety stop) less often than "
+                     "TAC without D̄", "failure", "tac", "tac_nodbar", "a < b", src))
+    return out
+
+
+#: "D̄ improves the error / the control signal / failures": TAC against TAC without D̄
+#: (``"tac_nodbar"``), judged by :func:`evaluate_claims` whenever both are in the frame (module
+#: docstring: the ablation is its own family)
+ABLATION_CLAIMS: tuple[Claim, ...] = tuple(_ablation_claims())
+
+
+def _is_ablation(c: Claim) -> bool:
+    return ABLATION[1] in (c.a, c.b)
+
+
 _TESTS = {"wilcoxon": "p_wilcoxon", "paired_t": "p_paired_t"}
 
 
@@ -847,7 +896,7 @@ def evaluate_claims(
     equivalence_margin: float = 0.10,
     failure_margin: float = 0.10,
     min_pairs: int = 5,
-    claims: Sequence[Claim] = CLAIMS,
+    claims: Sequence[Claim] | None = None,
 ) -> pd.DataFrame:
     """Judge each claim of Section 5.3 on the campaign's metrics frame (rule: module docstring).
 
@@ -866,6 +915,9 @@ def evaluate_claims(
         equivalence_margin: ``m`` of the equivalence interval ``[1/(1+m), 1+m]`` of the ratio.
         failure_margin: non-inferiority margin on the difference in failure rates.
         min_pairs: fewer complete pairs than this: no interval, verdict "undecided".
+        claims: the claims to judge; default :data:`CLAIMS` and, where the frame has both
+            ``tac`` and ``tac_nodbar``, :data:`ABLATION_CLAIMS` (the ablation of D̄: its own
+            family, module docstring).
 
     Returns:
         One row per claim: ``claim, description, metric, a, b, direction, source, test,
@@ -885,10 +937,23 @@ def evaluate_claims(
         raise InvalidInputError(f"min_pairs must be an integer >= 2, got {min_pairs!r}")
     d = _frame(df)
     ctrls = _controllers(d, None)
-    d = _comparison(d)  # no pair with an injected fault (module docstring)
-    metric_claims = [c for c in claims if c.direction in ("a > b", "a < b", "a ≠ b", "a ≈ b")]
+    if claims is None:
+        claims = CLAIMS + (ABLATION_CLAIMS if all(c in ctrls for c in ABLATION) else ())
+    ablation = [c for c in claims if _is_ablation(c)]
+    if ablation and len(ablation) < len(claims):  # two families, each judged on its own
+        kw = dict(seed=seed, n_boot=n_boot, alpha=alpha, adjust=adjust, test=test, equivalence_margin=equivalence_margin,
+                  failure_margin=failure_margin, min_pairs=min_pairs)
+        both = pd.concat([evaluate_claims(df, claims=[c for c in claims if not _is_ablation(c)], **kw),
+                          evaluate_claims(df, claims=ablation, **kw)], ignore_index=True)
+        order = {c.claim: i for i, c in enumerate(claims)}
+        return both.sort_values("claim", key=lambda s: s.map(order)).reset_index(drop=True)
+    # the family's controllers: the ablation's two, or every controller but the ablation's
+    ctrls = ABLATION if ablation else tuple(c for c in ctrls if c != ABLATION[1])
+    everything = _comparison(d)  # every trial (for the conditioning claim's count of indefinite M + D̄)
+    d = everything[everything["controller"].isin(ctrls)]  # no pair with an injected fault (module docstring)
+    metric_claims = [c for c in claims if c.metric != "failure" and c.direction in ("a > b", "a < b", "a ≠ b", "a ≈ b")]
     metrics = list(dict.fromkeys(c.metric for c in metric_claims))
-    comps = [ab for ab in COMPARISONS if ab[0] in ctrls and ab[1] in ctrls]
+    comps = [ABLATION] if ablation else [ab for ab in COMPARISONS if ab[0] in ctrls and ab[1] in ctrls]
     rows = []
     pl = pd.DataFrame()
     if metrics and comps:
@@ -931,7 +996,11 @@ def evaluate_claims(
         n = v.size
         if c.direction == "= 1":
             note = "" if n else "no complete pairs"
-            if n and np.any(v < 1.0):
+            sel = cp["controller"] == c.a
+            steps = pd.to_numeric(cp.loc[sel, "md_indefinite_steps"], errors="coerce").to_numpy(float) \
+                if "md_indefinite_steps" in cp.columns else np.zeros(0)
+            n_indef = int(np.sum(steps > 0))
+            if (n and np.any(v < 1.0)) or n_indef:
                 verdict = "reverses"  # a counter-example is one, however few the trials
             elif n < min_pairs:
                 verdict = "undecided"
@@ -939,9 +1008,10 @@ def evaluate_claims(
             else:
                 verdict = "holds"
             if verdict == "reverses":
-                note = f"{int(np.sum(v < 1))} of {n} trials have a fraction below 1 (lowest {float(np.min(v)):.4g})"
+                note = f"{int(np.sum(v < 1))} of {n} trials have a fraction below 1 (lowest {float(np.min(v)):.4g})" if n else ""
             rows.append({**base, "n_pairs": n, "effect": float(np.min(v)) if n else math.nan, "verdict": verdict,
                          "note": "; ".join(s for s in (note, f"{n_nan} trials without the value" if n_nan else "",
+                                                       _indefinite_note(everything, c.a, n_indef),
                                                        "effect = smallest per-trial fraction") if s)})
             continue
         o = _one_sample(v, seed=seed, n_boot=n_boot, min_pairs=min_pairs)
@@ -956,7 +1026,7 @@ def evaluate_claims(
                      "p_paired_t": o["p_paired_t"], "p_wilcoxon": o["p_wilcoxon"], "p_adjusted": p_adj,
                      "verdict": verdict, "note": "; ".join(s for s in (o["note"], f"{n_nan} trials without the value" if n_nan else "",
                                                                        "tests on log(ratio) vs 0; g_z of log(ratio)") if s)})
-    fail_claims = [c for c in claims if c.direction == "a ≤ b"]
+    fail_claims = [c for c in claims if c.metric == "failure"]
     if fail_claims:
         ft = failure_tests(d, controllers=ctrls)
         for c in fail_claims:
@@ -972,8 +1042,11 @@ def evaluate_claims(
                 diff, lo, hi = -diff, -hi, -lo
             p_adj = r[f"p_{adjust}"] if adjust != "none" else r["p_value"]
             n = int(r["n_pairs"])
-            if math.isfinite(p_adj) and p_adj < alpha and diff > 0:
+            sig = math.isfinite(p_adj) and p_adj < alpha
+            if sig and diff > 0:
                 verdict = "reverses"
+            elif c.direction == "a < b":  # fails less often: shown only by a significant difference
+                verdict = "holds" if sig and diff < 0 and n >= min_pairs else "undecided"
             elif n >= min_pairs and hi <= failure_margin:
                 verdict = "holds"
             else:
@@ -989,6 +1062,22 @@ def evaluate_claims(
     out["note"] = out["note"].fillna("")
     order = {c.claim: i for i, c in enumerate(claims)}
     return out.sort_values("claim", key=lambda s: s.map(order)).reset_index(drop=True)
+
+
+def _indefinite_note(d: pd.DataFrame, controller: str, in_basis: int) -> str:
+    """The TAC trials of ``d`` (any status) with M + D̄ not positive definite at some step
+    (``md_indefinite_steps > 0``), as a note; ``""`` where the column is absent or none did."""
+    if "md_indefinite_steps" not in d.columns:
+        return ""
+    g = d[d["controller"] == controller]
+    steps = pd.to_numeric(g["md_indefinite_steps"], errors="coerce")
+    bad = g[steps > 0]
+    if not len(bad):
+        return f"M + D̄ positive definite at every step of all {int(steps.notna().sum())} {_lab(controller)} trials (any status)"
+    ids = ", ".join(f"{r['id'] if 'id' in g.columns and pd.notna(r.get('id')) else 'pair ' + str(int(r['pair']))} ({r['status']}, "
+                    f"{int(float(r['md_indefinite_steps']))} steps)" for _, r in bad.iterrows())
+    return (f"M + D̄ not positive definite at some step in {len(bad)} of {int(steps.notna().sum())} {_lab(controller)} trials "
+            f"(any status; {in_basis} of them in this claim's trials): {ids}")
 
 
 # ------------------------------------------------------------------------------------------
@@ -1053,9 +1142,15 @@ def evaluate_claims_failures_included(
         raise InvalidInputError(f"adjust must be 'holm', 'bonferroni' or 'none', got {adjust!r}")
     kw = dict(seed=seed, n_boot=n_boot, alpha=alpha, adjust=adjust, equivalence_margin=equivalence_margin,
               failure_margin=failure_margin, min_pairs=min_pairs)
+    ablation = [c for c in claims if _is_ablation(c)]
+    if ablation and len(ablation) < len(claims):  # the ablation of D̄ is its own family (module docstring)
+        both = pd.concat([evaluate_claims_failures_included(df, claims=[c for c in claims if not _is_ablation(c)], **kw),
+                          evaluate_claims_failures_included(df, claims=ablation, **kw)], ignore_index=True)
+        order = {c.claim: i for i, c in enumerate(claims)}
+        return both.sort_values("claim", key=lambda s: s.map(order)).reset_index(drop=True)
     d = _comparison(_frame(df))
     rows = []
-    metric_claims = [c for c in claims if c.direction in ("a > b", "a < b", "a ≠ b", "a ≈ b")]
+    metric_claims = [c for c in claims if c.metric != "failure" and c.direction in ("a > b", "a < b", "a ≠ b", "a ≈ b")]
     # one test per (metric, unordered pair of controllers); the family: the metric's comparisons
     tests: dict[tuple[str, frozenset], dict] = {}
     for c in metric_claims:
@@ -1104,7 +1199,7 @@ def evaluate_claims_failures_included(
                                            f"{n_failed} failed {_lab(c.a)} trials have no value" if n_failed else "",
                                            str(ev.get("note") or "")) if s)
         rows.append(ev)
-    fails = [c for c in claims if c.direction == "a ≤ b"]
+    fails = [c for c in claims if c.metric == "failure"]
     if fails:
         rows += evaluate_claims(d, claims=fails, **kw).to_dict("records")
     cols = ["claim", "description", "metric", "a", "b", "direction", "source", "test", "n_pairs", "effect", "ci_low",
