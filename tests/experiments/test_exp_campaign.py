@@ -254,3 +254,52 @@ def test_wrench_experiment_runs(tmp_path):
     store, summary = run_wrench(cfg, tmp_path / "w", trial_fn=fake, executor=SERIAL, metrics_fn=fake_metrics, progress=False)
     assert summary.complete and store.done_ids() == {"wrench-tidfl", "wrench-tpid", "wrench-tac"}
     assert store.manifest()["experiment"] == "wrench"
+
+
+# ----------------------------------------------------------------------------- the ablation of D̄
+
+
+def test_a_real_campaign_with_the_ablation_judges_the_dbar_claims_beside_the_papers(tmp_path):
+    """campaign.controllers = the paper's three and tac_nodbar (TAC without D̄), real trials (2 s,
+    friction at the identified values, 6 pairs): the ablation's trials leave the paper's analysis
+    as it is without them, and the claims "D̄ improves ..." are judged on TAC and TAC without D̄;
+    every TAC record carries its count of steps with M + D̄ not positive definite."""
+    from dqadmittance.analysis.claims import ABLATION_CLAIMS
+    from dqadmittance.analysis.report import campaign_sections
+    from dqadmittance.analysis.tables import campaign_analysis
+
+    four = ("tidfl", "tpid", "tac", "tac_nodbar")
+    cfg = small_cfg(**{"campaign.trials_per_start": 2, "campaign.duration": 2.0, "campaign.controllers": list(four),
+                       "sim.testbed.friction_viscous_fraction": 1.0, "sim.testbed.friction_coulomb_fraction": 1.0})
+    store, summary = run_campaign(cfg, tmp_path / "out", executor=SERIAL, progress=False)
+    records = store.records()
+    assert len(records) == 24 and {r["controller"] for r in records} == set(four)
+    for r in records:
+        if r["controller"] in ("tac", "tac_nodbar"):
+            assert r["events"]["md_indefinite_steps"] >= 0
+            if r["controller"] == "tac_nodbar":
+                assert r["events"]["md_indefinite_steps"] == 0
+                if r["status"] == "ok":
+                    assert r["metrics"]["cond_frac_improved"] == 0.0  # D̄ = 0: cond(M + D̄) = cond(M), never below
+        else:
+            assert "md_indefinite_steps" not in r["events"]
+    df = store.metrics_frame()
+    with_ab = campaign_analysis(df, n_boot=200)
+    without = campaign_analysis(df[df["controller"] != "tac_nodbar"], n_boot=200)
+    cl = with_ab.claims.set_index("claim")
+    ref = without.claims.set_index("claim")
+    assert set(cl.index) == set(ref.index) | {c.claim for c in ABLATION_CLAIMS}
+    pd.testing.assert_frame_equal(cl.loc[ref.index], ref)  # the paper's claims: as without the ablation
+    pd.testing.assert_frame_equal(with_ab.failure_tests, without.failure_tests)
+    assert with_ab.n_complete == without.n_complete
+    ok = {c: set(df[(df["controller"] == c) & (df["status"] == "ok")]["pair"]) for c in ("tac", "tac_nodbar")}
+    both_ok = len(ok["tac"] & ok["tac_nodbar"])
+    for c in ABLATION_CLAIMS:
+        row = cl.loc[c.claim]
+        assert row["verdict"] in ("holds", "reverses", "undecided")
+        assert row["n_pairs"] == (6 if c.metric == "failure" else both_ok), c.claim
+    assert with_ab.n_ablation_complete == both_ok and len(with_ab.ablation_failure_tests) == 1
+    assert "tac_nodbar" in set(with_ab.failures["controller"]) and "tac_nodbar" not in set(without.failures["controller"])
+    titles = [s.title for s in campaign_sections(with_ab)]
+    assert "Ablation: TAC without D̄" in titles and "Ablation: TAC without D̄" not in [s.title for s in campaign_sections(without)]
+    assert with_ab.n_tac_counted == 6 and "md_indefinite" in with_ab.added_tables()

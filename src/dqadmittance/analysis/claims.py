@@ -154,6 +154,8 @@ __all__ = [
     "fault_injected_pairs",
     "fault_injected_table",
     "label_fault_injected",
+    "md_indefinite_steps",
+    "md_indefinite_table",
     "hedges_gz",
     "mcnemar_exact",
     "paired_comparison",
@@ -996,10 +998,7 @@ def evaluate_claims(
         n = v.size
         if c.direction == "= 1":
             note = "" if n else "no complete pairs"
-            sel = cp["controller"] == c.a
-            steps = pd.to_numeric(cp.loc[sel, "md_indefinite_steps"], errors="coerce").to_numpy(float) \
-                if "md_indefinite_steps" in cp.columns else np.zeros(0)
-            n_indef = int(np.sum(steps > 0))
+            n_indef = int(np.sum(md_indefinite_steps(cp[cp["controller"] == c.a]).to_numpy(float) > 0))
             if (n and np.any(v < 1.0)) or n_indef:
                 verdict = "reverses"  # a counter-example is one, however few the trials
             elif n < min_pairs:
@@ -1064,18 +1063,47 @@ def evaluate_claims(
     return out.sort_values("claim", key=lambda s: s.map(order)).reset_index(drop=True)
 
 
+def md_indefinite_steps(d: pd.DataFrame) -> pd.Series:
+    """Per trial (row) of a metrics frame: the logged steps with M + D̄ not positive definite —
+    the metric ``md_indefinite_steps``, else the record's event count
+    (``events_md_indefinite_steps``: a trial whose metrics could not be computed, e.g. a
+    diverged one); NaN where neither is known (not TAC, or a frame without them)."""
+    out = pd.Series(math.nan, index=d.index, dtype=float)
+    for col in ("events_md_indefinite_steps", "md_indefinite_steps"):  # the metric wins where it exists
+        if col in d.columns:
+            v = pd.to_numeric(d[col], errors="coerce")
+            out = v.where(v.notna(), out)
+    return out
+
+
+def md_indefinite_table(df: pd.DataFrame, controller: str = "tac") -> pd.DataFrame:
+    """The trials of ``controller`` (any status) in which M + D̄ left the positive-definite set
+    (:func:`md_indefinite_steps` > 0): ``trial, pair, status, reason, md_indefinite_steps``,
+    ``fault_injected`` where the frame has it; empty where none did."""
+    d = _frame(df)
+    g = d[d["controller"] == controller]
+    steps = md_indefinite_steps(g)
+    bad = g[steps > 0]
+    cols = ["trial", "pair", "status", "reason", "md_indefinite_steps"] + ([FAULT_INJECTED] if FAULT_INJECTED in d.columns else [])
+    rows = [{"trial": str(r["id"]) if "id" in g.columns and pd.notna(r.get("id")) else "", "pair": int(r["pair"]),
+             "status": r["status"], "reason": r["reason"], "md_indefinite_steps": int(steps[i]),
+             **({FAULT_INJECTED: bool(r[FAULT_INJECTED])} if FAULT_INJECTED in d.columns else {})}
+            for i, r in bad.iterrows()]
+    return pd.DataFrame(rows, columns=cols).sort_values("pair").reset_index(drop=True) if rows else pd.DataFrame(columns=cols)
+
+
 def _indefinite_note(d: pd.DataFrame, controller: str, in_basis: int) -> str:
     """The TAC trials of ``d`` (any status) with M + D̄ not positive definite at some step
-    (``md_indefinite_steps > 0``), as a note; ``""`` where the column is absent or none did."""
-    if "md_indefinite_steps" not in d.columns:
-        return ""
+    (:func:`md_indefinite_steps` > 0), as a note; ``""`` where no trial has the count."""
     g = d[d["controller"] == controller]
-    steps = pd.to_numeric(g["md_indefinite_steps"], errors="coerce")
+    steps = md_indefinite_steps(g)
+    if not steps.notna().any():
+        return ""
     bad = g[steps > 0]
     if not len(bad):
         return f"M + D̄ positive definite at every step of all {int(steps.notna().sum())} {_lab(controller)} trials (any status)"
     ids = ", ".join(f"{r['id'] if 'id' in g.columns and pd.notna(r.get('id')) else 'pair ' + str(int(r['pair']))} ({r['status']}, "
-                    f"{int(float(r['md_indefinite_steps']))} steps)" for _, r in bad.iterrows())
+                    f"{int(steps[i])} steps)" for i, r in bad.iterrows())
     return (f"M + D̄ not positive definite at some step in {len(bad)} of {int(steps.notna().sum())} {_lab(controller)} trials "
             f"(any status; {in_basis} of them in this claim's trials): {ids}")
 

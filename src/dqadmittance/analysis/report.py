@@ -46,6 +46,7 @@ __all__ = [
     "paired_section",
     "claims_section",
     "added_metrics_section",
+    "ablation_section",
     "campaign_sections",
     "why_we_differ",
     "gravity_share",
@@ -282,7 +283,17 @@ def claims_section(analysis: Any, *, alpha: float = 0.05, margin: float = 0.10, 
         f"trial has the fraction 1 and reverses on any counter-example; 'TAC fails no more often' holds if the upper end of the "
         f"Agresti–Min interval of the rate difference is ≤ {failure_margin:g}, reverses if McNemar is significant with TAC failing more. "
         f"Fewer than 5 pairs: undecided.",
+        "'cond always smaller' also reverses where a TAC trial of its pairs had M + D̄ not positive definite at some step "
+        "(an indefinite step is a violation, never an improvement); its note counts such TAC trials over every TAC trial, "
+        "any status (table md_indefinite).",
     )
+    if len(cl) and cl["claim"].astype(str).str.startswith("dbar_").any():
+        paras += (
+            "The 'D̄ improves ...' claims (dbar_*, not the paper's) compare TAC with TAC without D̄ (the ablation, same law "
+            "with â ≡ 0) on the pairs where those two finished 'ok', one comparison per metric (no adjustment within it); "
+            "'fails less often' holds only if the exact McNemar test is significant with TAC failing less, reverses if "
+            "significant the other way, else undecided.",
+        )
     return ReportSection("Claims", paras, (), analysis.claims_tables())
 
 
@@ -291,16 +302,56 @@ def added_metrics_section(analysis: Any) -> ReportSection:
     paras = (
         "Not in the paper's tables (a reviewer's request): max ‖u‖ and ∫‖u‖ after the start-up transient (t > 1 s), the number of "
         "saturated steps, speed-limit and joint-limit steps per trial (from the trial's event counts), and for TAC the fraction of "
-        "steps with cond(M + D̄) < cond(M) and the median of cond(M + D̄)/cond(M) over a trial; and the long-horizon error "
+        "steps with cond(M + D̄) < cond(M), the median of cond(M + D̄)/cond(M) over a trial and the number of steps at which "
+        "M + D̄ was not positive definite (an eigenvalue σᵢ + âᵢ ≤ 0: cond(M + D̄) is logged as +inf there and counted as "
+        "not improved); and the long-horizon error "
         "∫d and μ(d) after t = 20 s and ∫d, μ(d), max d in the last 10 s of a trial (the whole-trial error is mostly the first "
         "seconds' transient).",
     )
-    return ReportSection("Added metrics", paras, (), analysis.added_tables())
+    bullets: tuple[str, ...] = ()
+    n_counted = getattr(analysis, "n_tac_counted", 0)
+    if n_counted:
+        md = analysis.md_indefinite
+        bullets = (
+            f"M + D̄ not positive definite at some step in {len(md)} of {n_counted} TAC trials (any status)"
+            + (": " + "; ".join(f"{r.trial} ({r.status}, {r.md_indefinite_steps} steps)" for r in md.itertuples()) if len(md) else "")
+            + " (table md_indefinite).",
+        )
+    return ReportSection("Added metrics", paras, bullets, analysis.added_tables())
+
+
+def ablation_section(analysis: Any) -> ReportSection | None:
+    """"Ablation: TAC without D̄": TAC against the same law with D̄ ≡ 0 (``tac_nodbar``), where
+    the campaign ran it (None otherwise)."""
+    tables = analysis.ablation_tables() if hasattr(analysis, "ablation_tables") else {}
+    if not tables:
+        return None
+    ft = analysis.failures.set_index("controller") if len(analysis.failures) else None
+    bullets = []
+    if ft is not None and "tac" in ft.index and "tac_nodbar" in ft.index:
+        for c, lab in (("tac", "TAC"), ("tac_nodbar", "TAC without D̄")):
+            r = ft.loc[c]
+            bullets.append(f"{lab}: {r['failures']} controller failures of {r['trials']} pairs ({r['diverged']} diverged, "
+                           f"{r['safety_stop']} safety stops)")
+    for r in analysis.ablation_failure_tests.itertuples():
+        bullets.append(f"Exact McNemar TAC vs TAC without D̄: {r.n_a_only} pairs only TAC failed, {r.n_b_only} only TAC without D̄; "
+                       f"p = {format_p(r.p_value)}")
+    paras = (
+        "Not in the paper. TAC without D̄ (controller 'tac_nodbar') is eq. 24 with Y â ≡ 0: the same code path as TAC with the "
+        "conditioning term and the adaptation switched off (â ≡ 0). It is not one of the paper's other laws (TIDFL multiplies "
+        "its correction by M, TPID has no model term). Comparing it with TAC on the same pairs and noise seeds isolates what "
+        "D̄ does; its trials take no part in the paper's tables and tests.",
+        f"Paired statistics on the {analysis.n_ablation_complete} pairs where both finished 'ok' (ratio = TAC / TAC without D̄: "
+        "below 1 means D̄ lowered the metric); the verdicts are the claims dbar_* in the Claims section.",
+    )
+    return ReportSection("Ablation: TAC without D̄", paras, tuple(bullets), tables)
 
 
 def campaign_sections(analysis: Any) -> list[ReportSection]:
     """All sections beyond the paper, in report order."""
-    return [failures_section(analysis), paired_section(analysis), claims_section(analysis), added_metrics_section(analysis)]
+    ablation = ablation_section(analysis)
+    return [failures_section(analysis), paired_section(analysis), claims_section(analysis), added_metrics_section(analysis),
+            *([ablation] if ablation is not None else [])]
 
 
 def _json_default(o: Any) -> Any:

@@ -78,7 +78,7 @@ __all__ = [
 ]
 
 CONTROLLERS: tuple[str, ...] = ("tidfl", "tpid", "tac")
-CONTROLLER_LABELS: dict[str, str] = {"tidfl": "TIDFL", "tpid": "TPID", "tac": "TAC"}
+CONTROLLER_LABELS: dict[str, str] = {"tidfl": "TIDFL", "tpid": "TPID", "tac": "TAC", "tac_nodbar": "TAC w/o D̄"}
 #: The three Welch comparisons, (a, b) as in ``t.test(a, b)``; mean difference = a − b.
 COMPARISONS: tuple[tuple[str, str], ...] = (("tidfl", "tpid"), ("tidfl", "tac"), ("tpid", "tac"))
 
@@ -757,6 +757,15 @@ class CampaignAnalysis:
     notes: tuple[str, ...] = field(default_factory=tuple)
     fault_injected: pd.DataFrame = field(default_factory=lambda: pd.DataFrame(columns=["trial", "controller", "pair", "faults", "outcome", "reason"]))
     n_fault_injected_pairs: int = 0
+    #: TAC trials (any status) in which M + D̄ left the positive-definite set (claims.md_indefinite_table)
+    md_indefinite: pd.DataFrame = field(default_factory=lambda: pd.DataFrame(columns=["trial", "pair", "status", "reason", "md_indefinite_steps"]))
+    #: TAC trials with the count (md_indefinite_steps known), any status
+    n_tac_counted: int = 0
+    #: the ablation of D̄ (only where the frame has "tac_nodbar"): paired statistics of TAC vs TAC
+    #: without D̄ on their own complete pairs, and their failure tests
+    ablation_paired: pd.DataFrame = field(default_factory=pd.DataFrame)
+    ablation_failure_tests: pd.DataFrame = field(default_factory=pd.DataFrame)
+    n_ablation_complete: int = 0
 
     def failure_tables(self) -> dict[str, Table]:
         """The failures, their tests, the excluded pairs and — only where there are any — the
@@ -800,7 +809,32 @@ class CampaignAnalysis:
         return {"claims": Table("claims", "The paper's claims judged on the paired data (rule: see the text above the table)", self.claims)}
 
     def added_tables(self) -> dict[str, Table]:
-        return {"added_metrics": Table("added_metrics", "Added metrics (not in the paper's tables), per controller on the complete pairs", self.added)}
+        out = {"added_metrics": Table("added_metrics", "Added metrics (not in the paper's tables), per controller on the complete pairs", self.added)}
+        if self.n_tac_counted:
+            out["md_indefinite"] = Table(
+                "md_indefinite",
+                f"TAC trials (any status) in which M + D̄ was not positive definite at some step: {len(self.md_indefinite)} of "
+                f"{self.n_tac_counted} (an indefinite step counts against cond(M + D̄) < cond(M))",
+                self.md_indefinite,
+            )
+        return out
+
+    def ablation_tables(self) -> dict[str, Table]:
+        """The ablation of D̄ (empty without "tac_nodbar" trials)."""
+        if not len(self.ablation_paired) and not len(self.ablation_failure_tests):
+            return {}
+        return {
+            "ablation_paired": Table(
+                "ablation_paired",
+                f"Ablation of D̄: TAC vs TAC without D̄ on their {self.n_ablation_complete} complete pairs (both 'ok'): paired t, "
+                "Wilcoxon, median per-pair ratio TAC / TAC w/o D̄ with its 95 % bootstrap CI, Hedges' g_z",
+                self.ablation_paired,
+            ),
+            "ablation_failure_tests": Table(
+                "ablation_failure_tests", "Ablation of D̄: exact McNemar test of the failure indicators of TAC and TAC without D̄",
+                self.ablation_failure_tests,
+            ),
+        }
 
 
 def _added_summary(df: pd.DataFrame, metrics: tuple[str, ...], controllers: tuple[str, ...]) -> pd.DataFrame:
@@ -836,21 +870,35 @@ def campaign_analysis(
             faults, whose pairs are left out of every comparison: :mod:`.claims`).
         seed, n_boot: the bootstrap's seed and resamples (:mod:`.claims`).
         alpha: α_analysis of the paper (α_adj = α/3 for its tables) and the level of the claims.
+
+    Trials of ``"tac_nodbar"`` (TAC without D̄, the ablation; not in the paper) are left out of
+    the paper's tables, the failure tests and the paired analysis; where TAC is there too they
+    get their own row in the failure counts, the ablation's paired statistics and McNemar test
+    on the pairs where TAC and TAC without D̄ both finished (``ablation_*``) and the claims
+    "D̄ improves ..." (:data:`~dqadmittance.analysis.claims.ABLATION_CLAIMS`).  ``md_indefinite``
+    lists the TAC trials (any status) in which M + D̄ left the positive-definite set.
     """
     from .claims import (
+        ABLATION,
         complete_pairs,
         evaluate_claims,
         failure_table,
         failure_tests,
         fault_injected_pairs,
         fault_injected_table,
+        md_indefinite_steps,
+        md_indefinite_table,
         paired_long,
     )
     from .metrics import ADDED_METRICS
 
     if not isinstance(df, pd.DataFrame):
         raise InvalidInputError(f"metrics must be a pandas DataFrame, got {type(df).__name__}")
-    d = df[df["controller"].astype(str).str.lower().isin(controllers)].copy()
+    names = df["controller"].astype(str).str.lower()
+    d = df[names.isin(controllers)].copy()
+    # the ablation of D̄ (TAC without D̄, not in the paper): its own rows and family, beside the paper's
+    ablation = ABLATION[0] in controllers and bool((names == ABLATION[1]).any())
+    with_ablation = df[names.isin((*controllers, ABLATION[1]) if ablation else controllers)].copy()
     metric_cols = [m for m in METRIC_NAMES if m in d.columns]
     complete, excluded = complete_pairs(d, metric_cols, controllers=controllers)
     injected = fault_injected_table(d)
@@ -886,18 +934,41 @@ def campaign_analysis(
     if len(paired):
         paired.insert(1, "label", paired["metric"].map(lambda m: METRIC_LABELS.get(m, m)))
         paired.insert(4, "comparison", [f"{CONTROLLER_LABELS.get(a, a)}-{CONTROLLER_LABELS.get(b, b)}" for a, b in zip(paired["a"], paired["b"], strict=True)])
+    ab_paired, ab_tests, n_ab = pd.DataFrame(), pd.DataFrame(), 0
+    if ablation:
+        ab = with_ablation[with_ablation["controller"].astype(str).str.lower().isin(ABLATION)]
+        ab_complete, _ = complete_pairs(ab, metric_cols, controllers=ABLATION)
+        n_ab = int(ab_complete["pair"].nunique()) if len(ab_complete) else 0
+        ab_metrics = [m for m in (*METRIC_NAMES, "max_u_late", "total_u_late") if m in ab_complete.columns]
+        if n_ab:
+            ab_paired = paired_long(ab_complete, ab_metrics, comparisons=[ABLATION], seed=seed, n_boot=n_boot, complete=True)
+            ab_paired.insert(1, "label", ab_paired["metric"].map(lambda m: METRIC_LABELS.get(m, m)))
+        ab_tests = failure_tests(ab, controllers=ABLATION)
+        ab_tests = ab_tests[ab_tests["test"] != "Cochran's Q"].reset_index(drop=True)  # two controllers: McNemar only
+        notes.append(
+            f"Ablation of D̄ (TAC without D̄, not in the paper): its {int((with_ablation['controller'] == ABLATION[1]).sum())} trials "
+            "are left out of the paper's tables and tests; TAC vs TAC without D̄ is judged on their own "
+            f"{n_ab} complete pairs (section 'Ablation: TAC without D̄')."
+        )
+    tac_rows = with_ablation[with_ablation["controller"].astype(str).str.lower() == "tac"]
+    n_tac_counted = int(md_indefinite_steps(tac_rows).notna().sum()) if len(tac_rows) else 0
     return CampaignAnalysis(
         result=result,
         complete=complete,
         excluded=excluded,
-        failures=failure_table(d, controllers=controllers),
+        failures=failure_table(with_ablation, controllers=(*controllers, ABLATION[1]) if ablation else controllers),
         failure_tests=failure_tests(d, controllers=controllers),
         paired=paired,
-        claims=evaluate_claims(d, seed=seed, n_boot=n_boot, alpha=alpha),
+        claims=evaluate_claims(with_ablation, seed=seed, n_boot=n_boot, alpha=alpha),
         added=_added_summary(complete, ADDED_METRICS, controllers),
         n_pairs=n_pairs,
         n_complete=n_complete,
         notes=tuple(notes),
         fault_injected=injected,
         n_fault_injected_pairs=len(injected_pairs),
+        md_indefinite=md_indefinite_table(with_ablation),
+        n_tac_counted=n_tac_counted,
+        ablation_paired=ab_paired,
+        ablation_failure_tests=ab_tests,
+        n_ablation_complete=n_ab,
     )
