@@ -34,11 +34,14 @@ the quickest return of the effector to x_c under a sustained push.
   task direction, its poles are exactly ``−p`` and ``−ζω ± ω√(ζ² − 1)``.
 * TPID, TAC: ``K_Xq = k_X d``, ``d = diag(M(q)) / λ_min``: each joint's gain in proportion to
   its own inertia (the Jacobi choice), scaled by the smallest modal gain ``λ_min`` of the pencil
-  ``(P diag(M) P, M)`` on the task directions, so that its slowest task mode has exactly the
-  poles above and every other mode has its gains ×λ ≥ 1 (faster; the spread ``λ_max/λ_min``, 7
-  to 17 on the arms here, is reported — the projector P carries the heavy joints' gains onto
-  the light wrist, and no diagonal does markedly better: the diagonal minimising the spread,
-  found numerically, gives 6.7–14 where the Jacobi choice gives 7.0–17).
+  ``(P diag(M) P, M)`` on the task directions, so that the mode of the smallest gain has exactly
+  the poles above. Every other mode has its gains ×λ > 1: one pole moves out, the other two go
+  towards the zeros of ``k_D s² + k_P s + k_I`` — for the default ``(s + ω)³`` at ``|s| = ω/√3``,
+  ζ = √3/2, so no task pole is slower than 0.58 ω or less damped than 0.87 (the report gives
+  each direction's). The spread ``λ_max/λ_min`` (7 to 17 on the arms here) is reported: the
+  projector P carries the heavy joints' gains onto the light wrist, and no diagonal does
+  markedly better (the diagonal minimising the spread, found numerically, gives 6.7–14 where
+  the Jacobi choice gives 7.0–17).
 * ``bandwidth="auto"`` (default): the largest ω that passes the sampling and the torque checks
   below (and at most ``max_bandwidth``). An explicit ω is only checked.
 
@@ -271,9 +274,9 @@ class GainReport:
         bandwidth, damping, integral_pole: the rule's ω [rad/s], ζ, p [rad/s].
         modal_gains: λ of each task direction (TIDFL: all 1), ascending.
         poles: continuous closed-loop poles of the linearised loop, full n×n matrices [1/s].
-        mode_bandwidth, mode_damping, mode_integral_pole: per task direction (modal gain λ),
-            the factors of its cubic ``s³ + (λ k_D [+ α]) s² + λ k_P s + λ k_I =
-            (s + p)(s² + 2ζω s + ω²)`` (TAC's ``α M P`` taken as ``α`` per mode) [rad/s, -, rad/s].
+        mode_bandwidth, mode_damping: per task direction (modal gain λ), the slowest pole |s| and
+            the least damping ratio ``−Re s/|s|`` of its cubic ``s³ + (λ k_D [+ α]) s² + λ k_P s
+            + λ k_I`` (TAC's ``α M P`` taken as ``α`` per mode) [rad/s, -].
         slowest_bandwidth: min of mode_bandwidth [rad/s]; min_damping: min of mode_damping.
         omega_Ts: ω Ts; omega_Ts_limit: ω_limit Ts, where the rule's gains make the sampled
             loop unstable; omega_margin: ω_limit / ω.
@@ -298,7 +301,6 @@ class GainReport:
     poles: tuple
     mode_bandwidth: tuple
     mode_damping: tuple
-    mode_integral_pole: tuple
     slowest_bandwidth: float
     min_damping: float
     omega_Ts: float
@@ -558,10 +560,9 @@ def design_gains(
         w_limit = sampling_limit(controller, M, J, d, damping, integral_ratio, Ts,
                                  null_damping_per_bandwidth=kn / w, alpha=alpha)
     extra = alpha if controller in ("tac", "tac_nodbar") else 0.0  # TAC's alpha M P term, taken per mode
-    modes = [mode_factors(lk * kD + extra, lk * kP, lk * kI) for lk in lam]
-    mode_bw = tuple(m[1] for m in modes)
-    mode_damping = tuple(m[2] for m in modes)
-    mode_integral = tuple(m[0] for m in modes)
+    modes = [mode_poles(lk * kD + extra, lk * kP, lk * kI) for lk in lam]
+    mode_bw = tuple(m[0] for m in modes)
+    mode_damping = tuple(m[1] for m in modes)
     worst = c * kP
     use = (np.abs(g) + worst) / tau_max
     adm_bw = ratio = None
@@ -577,7 +578,7 @@ def design_gains(
         controller=controller, Ts=Ts, q=tuple(float(v) for v in q), bandwidth=float(w), damping=float(damping),
         integral_pole=float(w / integral_ratio), modal_gains=tuple(float(v) for v in lam),
         poles=tuple(complex(p) for p in poles), mode_bandwidth=mode_bw, mode_damping=mode_damping,
-        mode_integral_pole=mode_integral, slowest_bandwidth=min(mode_bw), min_damping=min(mode_damping),
+        slowest_bandwidth=min(mode_bw), min_damping=min(mode_damping),
         omega_Ts=float(w * Ts), omega_Ts_limit=float(w_limit * Ts), omega_margin=float(w_limit / w),
         spectral_radius=loop.spectral_radius(Ts), torque_error=(float(err[0]), float(err[1])),
         torque_worst=tuple(float(v) for v in worst), gravity=tuple(float(v) for v in np.abs(g)),
@@ -618,23 +619,14 @@ def resolve_auto(options, *, controller: str, robot="lwr4", effector=None, Ts: f
     return options
 
 
-def mode_factors(a: float, b: float, c: float) -> tuple[float, float, float]:
-    """``(p, ω, ζ)`` of ``s³ + a s² + b s + c = (s + p)(s² + 2ζω s + ω²)``: p the real root of
-    smallest magnitude (the integral pole), ω and ζ of the other two roots."""
+def mode_poles(a: float, b: float, c: float) -> tuple[float, float]:
+    """``(slowest |s|, least −Re s/|s|)`` of the roots of ``s³ + a s² + b s + c`` (one task mode)."""
     roots = np.roots([1.0, a, b, c])
-    real = [r for r in roots if abs(r.imag) <= 1e-9 * max(1.0, abs(r))]
-    if not real:  # pragma: no cover - a real cubic has a real root
-        raise AssertionError("no real root")
-    ip = min(real, key=abs)
-    rest = list(roots)
-    rest.remove(ip)
-    r1, r2 = rest
-    w = math.sqrt(abs((r1 * r2).real))
-    zeta = float(-(r1 + r2).real / (2.0 * w)) if w > 0 else float("nan")
-    return float(-ip.real), w, zeta
+    mag = np.abs(roots)
+    return float(mag.min()), float(np.min(-roots.real / mag))
 
 
 __all__ = [
     "AUTO", "GAIN_KEYS", "resolve_auto", "CONTROLLERS", "GainReport", "InnerGains", "LinearLoop", "admittance_bandwidth", "design_gains",
-    "geometric_jacobian", "linear_loop", "modal_gains", "mode_factors", "rule_coefficients", "sampling_limit", "worst_case_torque",
+    "geometric_jacobian", "linear_loop", "modal_gains", "mode_poles", "rule_coefficients", "sampling_limit", "worst_case_torque",
 ]

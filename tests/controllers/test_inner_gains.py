@@ -33,7 +33,7 @@ from dqadmittance.inner_gains import (
     admittance_bandwidth,
     design_gains,
     geometric_jacobian,
-    mode_factors,
+    mode_poles,
     resolve_auto,
     rule_coefficients,
 )
@@ -123,9 +123,9 @@ def test_rule_coefficients_are_those_of_the_stated_poles(w, zeta, ratio):
     expected = np.poly([-p, *pair]).real
     kP, kD, kI = rule_coefficients(w, zeta, ratio)
     np.testing.assert_allclose([1.0, kD, kP, kI], expected, rtol=1e-12)
-    got = mode_factors(kD, kP, kI)
-    assert got[0] == pytest.approx(min(p, w) if zeta == 1.0 and ratio == 1.0 else p, rel=1e-4)
-    assert got[1] == pytest.approx(w, rel=1e-4) and got[2] == pytest.approx(zeta, rel=1e-4)
+    slowest, least = mode_poles(kD, kP, kI)
+    assert slowest == pytest.approx(min(p, w), rel=1e-4)  # 1e-4: the default is a triple root
+    assert least == pytest.approx(min(zeta, 1.0), rel=1e-4)
 
 
 def test_geometric_jacobian_is_the_finite_difference_of_the_kinematics(arms):
