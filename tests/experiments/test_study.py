@@ -1,9 +1,13 @@
 """Studies (experiments/study.py): definition and --grid parsing with validation, one-at-a-time
 and grid points, common random numbers across points, one run over every point's store,
-resume after an interruption, refusal of a changed study, the CLI and the study report."""
+resume after an interruption, refusal of a changed study, the CLI and the study report (verdicts with
+their pairs, failures included, long-horizon claims, per-controller table, generated findings),
+a study's seeded random subset of pairs, and the README's robustness bullet generated from the
+shipped study's tables (docs/studies/robustness/)."""
 
 import html
 import json
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -301,7 +305,10 @@ def test_study_report_has_a_figure_per_claim_group_and_parameter_and_the_verdict
     text = path.read_text()
     assert_every_table_scrolls(text, at_least=2)  # the verdicts and the points: wide, they scroll sideways
     rep = path.parent
-    groups = [g for g, _ in CLAIM_GROUPS if g != "other"]
+    judged = set(pd.read_csv(rep / "claims_by_point.csv").query("basis == 'complete pairs'")["group"])
+    groups = [g for g, _ in CLAIM_GROUPS if g != "other" and g in judged]  # (the claims of the controllers run)
+    assert {"error_tidfl_tpid", "error_tidfl_tac", "error_tpid_tac", "error_long", "control", "conditioning",
+            "failures"} <= set(groups)
     for g in groups:
         for pname in ("friction", "armature"):
             png = rep / "figures" / f"{g}__{pname}.png"
@@ -496,8 +503,44 @@ def test_the_shipped_robustness_study_draws_15_of_the_30_pairs_and_names_the_arm
     idx = [q.index for q in pts[0].pairs]
     assert idx != list(range(0, 5)) + list(range(10, 15)) + list(range(20, 25))  # not the first 5 draws per start
     assert {q.start for q in pts[0].pairs} == {0, 1, 2}
+    assert idx == [1, 3, 10, 12, 13, 14, 18, 19, 20, 21, 22, 23, 24, 26, 29]  # as docs/STUDIES.md says
     # "paper-like" is a second name of the point controller_armature = 0, not another corner
     arm0 = next(p for p in pts if p.name == "controller_armature=0")
     assert arm0.aliases == ["paper-like"] and arm0.label == "controller_armature=0 (= paper-like)"
     assert "paper-like" not in [p.name for p in pts]
     assert "corner" not in defn.description
+
+
+# ----------------------------------------------------------------------------- the README's study bullet
+
+ROOT = Path(__file__).resolve().parents[2]
+SHIPPED = ROOT / "docs" / "studies" / "robustness"
+
+
+def test_the_readme_robustness_bullet_is_generated_from_the_shipped_study_tables():
+    from dqadmittance.analysis.study_report import SHIPPED_TABLES, readme_bullet
+
+    for name in SHIPPED_TABLES:
+        assert (SHIPPED / f"{name}.csv").is_file(), name
+    norm = lambda t: " ".join(t.split())  # noqa: E731 - the README wraps its lines
+    bullet = readme_bullet(SHIPPED)
+    assert bullet.startswith("- **Robustness** (the shipped robustness study") and "holds at" in bullet
+    assert norm(bullet) in norm((ROOT / "README.md").read_text(encoding="utf-8"))
+    # the tables are the shipped study's as it is defined now: its points (an id hashes the point's
+    # overrides), its 15 random pairs, 20 s, every trial finished
+    pts = study_points(load_study_file(shipped_study_path("robustness")))
+    points = pd.read_csv(SHIPPED / "points.csv")
+    assert list(points["id"]) == [p.id for p in pts] and list(points["point"]) == [p.label for p in pts]
+    assert (points["pairs"] == 15).all() and (points["duration [s]"] == 20.0).all()
+    assert (points["trials finished"] == points["trials"]).all()
+    assert points["pairs selection"].str.contains("15 of the campaign's 30").all()
+    # the rows the bullet reads agree with the verdict tables of both bases and with the failures
+    head = pd.read_csv(SHIPPED / "headline.csv")
+    assert set(head["point"]) == set(points["point"]) and set(head["basis"]) == {"complete pairs", "failures included"}
+    for basis, name in (("complete pairs", "verdicts"), ("failures included", "verdicts_failures_included")):
+        wide = pd.read_csv(SHIPPED / f"{name}.csv", index_col="claim")
+        for r in head[head["basis"] == basis].itertuples():
+            assert wide.loc[r.claim, r.point] == r.verdict and wide.loc[r.claim, f"{r.point} pairs"] == r.n_pairs, (basis, r)
+    fails = pd.read_csv(SHIPPED / "failures.csv")
+    ctl = pd.read_csv(SHIPPED / "controllers.csv")
+    assert fails.set_index(["point", "controller"])["failures"].to_dict() == ctl.set_index(["point", "controller"])["failures"].to_dict()

@@ -50,6 +50,7 @@ __all__ = [
     "evaluate_points",
     "failure_counts",
     "power_table",
+    "readme_bullet",
     "study_findings",
     "verdict_table",
     "write_study_report",
@@ -274,7 +275,7 @@ HEADLINE_CLAIMS: tuple[str, ...] = (
     "long_total_d_last_10s_tidfl>tac", "cond_always_smaller", "fail_tac≤tidfl", "fail_tac≤tpid",
 )
 _HEADLINE_COLS = ["basis", "point", "role", "claim", "description", "direction", "verdict", "n_pairs", "pairs_at_point",
-                  "effect", "ci_low", "ci_high"]
+                  "effect", "ci_low", "ci_high", "p_adjusted"]
 #: a list of points is written out up to this many; more are counted
 _LIST_AT_MOST = 6
 
@@ -303,7 +304,9 @@ def _effect_text(r: Mapping[str, Any]) -> str:
     lo, hi = _fmt(r["ci_low"]), _fmt(r["ci_high"])
     what = "rate difference " if str(r["direction"]) == "a ≤ b" else ("smallest fraction " if str(r["direction"]) == "= 1" else "ratio ")
     ci = f", CI {lo}–{hi}" if lo != "–" and hi != "–" else ""
-    return f"{what}{_fmt(r['effect'])}{ci}, {int(r['n_pairs'])} of {int(r['pairs_at_point'])} pairs"
+    p = r.get("p_adjusted", math.nan)
+    pt = f", p {float(p):.2g}" if p is not None and p == p and str(r["direction"]) != "= 1" else ""
+    return f"{what}{_fmt(r['effect'])}{ci}{pt}, {int(r['n_pairs'])} of {int(r['pairs_at_point'])} pairs"
 
 
 def study_findings(headline: pd.DataFrame, failures: pd.DataFrame) -> list[str]:
@@ -340,11 +343,10 @@ def study_findings(headline: pd.DataFrame, failures: pd.DataFrame) -> list[str]:
             for pt, v in zip(fi["point"], fi["verdict"]):
                 if pt in was and was[pt] != v:
                     changed.setdefault(str(v), []).append(str(pt))
-            n_changed = sum(map(len, changed.values()))
-            if n_changed and n_changed <= _LIST_AT_MOST:
-                parts.append("with the failures included: " + "; ".join(f"{v} at {', '.join(pts)}" for v, pts in changed.items()))
-            elif n_changed:
-                parts.append(f"with the failures included the verdict differs at {n_changed} points")
+            if changed:
+                parts.append("with the failures included: " + "; ".join(
+                    f"{v} at {', '.join(pts) if len(pts) <= _LIST_AT_MOST else f'{len(pts)} points'}"
+                    for v, pts in changed.items()))
         out.append("; ".join(parts) + ".")
     if len(failures) and {"point", "controller", "failures", "trials"} <= set(failures.columns):
         f = failures.copy()
@@ -361,6 +363,36 @@ def study_findings(headline: pd.DataFrame, failures: pd.DataFrame) -> list[str]:
     if n_points:
         out.insert(0, f"{n_points} points.")
     return out
+
+
+#: the findings of the shipped robustness study that the README's bullet gives (:func:`readme_bullet`)
+README_CLAIMS: tuple[str, ...] = ("err_total_d_tidfl>tpid", "err_total_d_tidfl>tac", "cond_always_smaller")
+#: the tables of the shipped robustness study, as run (committed; the README's bullet is generated from them)
+SHIPPED_TABLES = ("headline", "failures", "verdicts", "verdicts_failures_included", "claim_summary", "controllers", "points")
+
+
+def _counts(values: pd.Series) -> str:
+    vals = list(dict.fromkeys(f"{float(v):g}" for v in values))
+    return vals[0] if len(vals) == 1 else f"{vals[0]} to {vals[-1]}"
+
+
+def readme_bullet(folder: str | Path, *, width: int = 100) -> str:
+    """The README's robustness bullet, generated from a study report's ``headline.csv`` and
+    ``failures.csv`` in ``folder`` (the shipped study's: ``docs/studies/robustness/``): the
+    findings (:func:`study_findings`) of :data:`README_CLAIMS` and the failures, wrapped at
+    ``width``.  Nothing in it is typed by hand, so it cannot say more than the tables."""
+    import textwrap
+
+    folder = Path(folder)
+    found = study_findings(pd.read_csv(folder / "headline.csv"), pd.read_csv(folder / "failures.csv"))
+    picked = [t for c in README_CLAIMS for t in found if f"({c}):" in t]
+    picked += [t for t in found if t.startswith("Failures")]
+    pts = pd.read_csv(folder / "points.csv")
+    design = (f"{len(pts)} points, {_counts(pts['pairs'])} pairs each ({pts['pairs selection'].iloc[0]}), "
+              f"{_counts(pts['duration [s]'])} s trials")
+    text = ("- **Robustness** (the shipped robustness study, `docs/STUDIES.md`; " + design
+            + "; generated from its tables in `docs/studies/robustness/`): " + " ".join(picked))
+    return textwrap.fill(text, width=width, subsequent_indent="  ", break_long_words=False, break_on_hyphens=False)
 
 
 _N_MAX = 100000
@@ -816,7 +848,8 @@ def write_study_report(
         prow.append({"point": p.label, "id": p.id, "role": p.role, "overrides": json.dumps(p.overrides),
                      "pairs": p.n_pairs, "pairs as the base's": p.pairs_shared,
                      "trials finished": int(got["trials_finished"].iloc[0]) if len(got) else 0,
-                     "trials": p.n_pairs * len(p.cfg.campaign.controllers), "description": p.description})
+                     "trials": p.n_pairs * len(p.cfg.campaign.controllers), "duration [s]": p.cfg.campaign.duration,
+                     "pairs selection": defn.pairs_text(n_all), "description": p.description})
     ptab = pd.DataFrame(prow)
     atomic_write(out / "points.csv", lambda tmp: ptab.to_csv(tmp, index=False))
     body.append(_table(ptab, "Points of the study"))

@@ -47,9 +47,10 @@ Study file (TOML)::
     keys = ["sim.testbed.friction_viscous_fraction", "sim.testbed.friction_coulomb_fraction"]
     values = [0.0, 0.3, 1.0]
 
-    [[point]]
-    name = "paper-like"
-    set = {"sim.testbed.controller_armature" = 0.0, "campaign.screen" = false}
+    [[point]]                        # a corner: two parameters away from the base at once
+    name = "no-friction-heavy-links"
+    set = {"sim.testbed.friction_viscous_fraction" = 0.0, "sim.testbed.friction_coulomb_fraction" = 0.0,
+           "sim.testbed.link_scale" = 1.25}
 
 Common random numbers.  A campaign's pairs and plant-noise seeds depend only on ``seed`` and
 the draw keys (``campaign.q0``, ``trials_per_start``, ``sigma``, ``max_redraws``, ``screen``,
@@ -589,7 +590,7 @@ class Point:
 
     Attributes:
         id: directory name under ``OUT/points/`` (readable name + hash of the overrides).
-        name: readable name (``base``, ``friction=0.3``, ``paper-like``).
+        name: readable name (``base``, ``friction=0.3``, ``no-friction-heavy-links``).
         overrides: the point's own keys (canonical values), on top of the study's base.
         role: ``"base"``, ``"one-at-a-time"``, ``"grid"`` or ``"point"`` (an explicit point).
         coords: ``{parameter name: value tuple}`` for the parameters this point lies on.
