@@ -476,3 +476,20 @@ def test_an_indefinite_m_plus_dbar_reverses_always_smaller_and_is_named_in_the_n
     df.loc[(df["controller"] == "tac") & (df["pair"] == 6), "md_indefinite_steps"] = 1.0
     row = evaluate_claims(df, n_boot=300).set_index("claim").loc["cond_always_smaller"]
     assert row["verdict"] == "reverses" and "2 of 10 TAC trials (any status; 1 of them in this claim's trials)" in row["note"]
+
+
+def test_failures_included_judges_a_diverged_tac_trial_on_its_steps_up_to_the_stop():
+    """The issue's case: a TAC trial that left the positive-definite set and then diverged. The
+    complete pairs leave it out (holds); with the failures included it is judged on its logged
+    steps and reverses the claim, and the note gives its real status."""
+    from dqadmittance.analysis.claims import evaluate_claims_failures_included
+
+    df = frame(10, statuses={("tac", 4): ("diverged", "joint 5 speed")})
+    df["md_indefinite_steps"] = np.where(df["controller"] == "tac", 0.0, math.nan)
+    sel = (df["controller"] == "tac") & (df["pair"] == 4)
+    df.loc[sel, ["cond_frac_improved", "cond_ratio_median", "md_indefinite_steps"]] = [0.70, 0.27, 3.0]
+    cp = evaluate_claims(df, n_boot=300).set_index("claim").loc["cond_always_smaller"]
+    fi = evaluate_claims_failures_included(df, n_boot=300).set_index("claim").loc["cond_always_smaller"]
+    assert cp["verdict"] == "holds" and cp["n_pairs"] == 9
+    assert fi["verdict"] == "reverses" and fi["n_pairs"] == 10 and fi["effect"] == pytest.approx(0.70)
+    assert "campaign-tac-004 (diverged, 3 steps)" in fi["note"] and "1 failed TAC trials, judged on their logged steps" in fi["note"]

@@ -109,7 +109,8 @@ claim is also judged with the failures in: a metric claim on every pair where bo
 controllers have a decided outcome, a failed trial ranked worst (Wilcoxon signed-rank on the
 differences with each failure above every finished trial; effect the median per-pair ratio
 with a failure as ratio ∞ or 0, bounds possibly infinite), the conditioning claims on every
-finished TAC trial, the failure claims as they are.  Same verdict rule.
+TAC trial with a decided outcome (a failed one on its logged steps up to the stop), the failure
+claims as they are.  Same verdict rule.
 Nothing here raises for small or degenerate data, and no warning leaks out: warnings of the
 underlying routines are caught and written into ``note``.
 """
@@ -1156,9 +1157,10 @@ def evaluate_claims_failures_included(
       resampled; bounds may be 0 or ∞: a failure-driven median).  Verdict: the rule of
       :func:`evaluate_claims` on that effect and interval (an infinite bound is outside every
       margin, so a controller that fails on many pairs is never "equivalent").
-    * Conditioning claims (``= 1``, ``< 1``, TAC only): on every finished TAC trial, whatever
-      the other controllers did (a failed TAC trial has no conditioning value: counted in the
-      note).
+    * Conditioning claims (``= 1``, ``< 1``, TAC only): on every TAC trial with a decided
+      outcome, whatever the other controllers did; a failed TAC trial is judged on its logged
+      steps up to the stop (its metrics are those steps'; one without them is counted in the
+      note), so a violation before a divergence is not hidden.
     * Failure claims (``a ≤ b``): as in :func:`evaluate_claims` (they already count every
       decided pair).
 
@@ -1222,9 +1224,19 @@ def evaluate_claims_failures_included(
                          "direction": c.direction, "source": c.source, "test": "", "n_pairs": 0, "verdict": "undecided",
                          "note": f"no {_lab(c.a)} trials"})
             continue
-        ev = evaluate_claims(sub, claims=[c], **kw).iloc[0].to_dict()
-        ev["note"] = "; ".join(s for s in (f"every finished {_lab(c.a)} trial, whatever the others did",
-                                           f"{n_failed} failed {_lab(c.a)} trials have no value" if n_failed else "",
+        # a failed trial's log up to its stop has the conditioning values (the metrics of its
+        # logged steps): judged with the others, so a divergence cannot hide a violation
+        failed = sub["status"].isin(FAILURE_STATUSES)
+        judged = sub.assign(status=np.where(failed, OK_STATUS, sub["status"]))
+        ev = evaluate_claims(judged, claims=[c], **kw).iloc[0].to_dict()
+        if c.direction == "= 1":  # name the trials with their own status, not the relabelled one
+            decided = judged[judged["status"] == OK_STATUS]
+            n_in = int(np.sum(md_indefinite_steps(decided).to_numpy(float) > 0))
+            ev["note"] = str(ev.get("note") or "").replace(_indefinite_note(judged, c.a, n_in), _indefinite_note(sub, c.a, n_in))
+        with_value = int(np.isfinite(pd.to_numeric(sub.loc[failed, c.metric], errors="coerce")).sum()) if c.metric in sub else 0
+        ev["note"] = "; ".join(s for s in (f"every {_lab(c.a)} trial with a decided outcome, whatever the others did",
+                                           f"{n_failed} failed {_lab(c.a)} trials, judged on their logged steps up to the "
+                                           f"stop ({n_failed - with_value} without the value)" if n_failed else "",
                                            str(ev.get("note") or "")) if s)
         rows.append(ev)
     fails = [c for c in claims if c.metric == "failure"]
