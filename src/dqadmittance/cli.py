@@ -173,9 +173,19 @@ def sigterm_as_interrupt():
         signal.signal(signal.SIGTERM, previous)
 
 
+#: the warnings a command has printed: each is said once (a library that resets the warning
+#: filters when it is imported, as SciPy does, would let Python repeat it)
+_SHOWN: set[str] = set()
+
+
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
-    """A warning on the command line: ``dqadmittance: warning: …`` (no file, line or source)."""
-    print(f"dqadmittance: warning: {message}", file=sys.stderr if file is None else file)
+    """A warning on the command line: ``dqadmittance: warning: …`` (no file, line or source),
+    once per command."""
+    text = f"dqadmittance: warning: {message}"
+    if text in _SHOWN:
+        return
+    _SHOWN.add(text)
+    print(text, file=sys.stderr if file is None else file)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -192,6 +202,7 @@ def main(argv: list[str] | None = None) -> int:
 
         use_offscreen_gl()
     try:
+        _SHOWN.clear()
         with sigterm_as_interrupt(), warnings.catch_warnings():
             warnings.showwarning = _show_warning  # one line per warning, as the errors
             return int(args.func(args) or 0)
