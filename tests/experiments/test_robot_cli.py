@@ -64,7 +64,8 @@ def test_urdf_robot_defaults_and_its_joint_count(tmp_path, urdf_file):
     from pathlib import Path
 
     six.write_text((Path(__file__).parents[1] / "robots" / "arm6.urdf").read_text())
-    with pytest.raises(ConfigError, match=r"has 6 joints; the experiments .* support 7-joint arms only"):
+    with pytest.raises(ConfigError, match=r"has 6 joints; every trial — simulate, wrench, campaign, contact, reproduce, "
+                       r"sweep and TrialSpec — takes 7-joint arms only .*`dqadmittance model` and robots.from_urdf take any n"):
         load_config(overrides={"robot": str(six), "robot_effector": _arm6_effector(six)})
 
 
@@ -149,3 +150,35 @@ def test_every_command_takes_robot(tmp_path, capsys, urdf_file, which):
         html = (out / "report" / "report.html").read_text()
         assert "on the Franka Emika Panda</" in html or "on the Franka Emika Panda" in html.split("</title>")[0]
         assert "MuJoCo model of the Franka Emika Panda" in html
+
+
+def test_a_urdf_arms_q0_defaults_are_chosen_inside_its_limits():
+    """The FR3 (its joint 6 range [0.44, 4.62] rad excludes the LWR4+'s q0): wrench.q0, contact.q0
+    and campaign.q0 default to poses inside its limits, a quarter of each range away from them,
+    away from singular configurations; a key that is set wins."""
+    import warnings
+    from pathlib import Path
+
+    from dqadmittance.robots import from_urdf
+    from dqadmittance.sim.robot_choice import hold_q0
+
+    fr3 = str(Path(__file__).parents[1] / "robots" / "data" / "fr3.urdf")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the note on the gripper's joints
+        cfg = load_config(overrides={"robot": fr3, "robot_effector": "fr3_hand_tcp"})
+        arm = from_urdf(fr3, "fr3_hand_tcp")
+    hold = hold_q0(fr3, "fr3_hand_tcp")
+    assert cfg.wrench.q0 == hold and cfg.contact.q0 == hold and cfg.campaign.q0[0] == hold
+    assert len(cfg.campaign.q0) == 3 and len(set(cfg.campaign.q0)) == 3
+    width = arm.q_max - arm.q_min
+    for q in cfg.campaign.q0:
+        q = np.array(q)
+        assert np.all(q - arm.q_min >= width / 4 - 1e-6) and np.all(arm.q_max - q >= width / 4 - 1e-6)
+        assert np.linalg.svd(arm.terms(q, np.zeros(7)).J, compute_uv=False)[5] > 0.05
+    mine = [0.1, -0.5, 0.1, -2.0, 0.1, 2.0, 0.3]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        assert load_config(overrides={"robot": fr3, "robot_effector": "fr3_hand_tcp", "wrench.q0": mine}).wrench.q0 == tuple(mine)
+    lwr = load_config()  # the paper's arm: its own q0, unchanged
+    assert lwr.wrench.q0 == pytest.approx((0.0, 0.5, np.pi / 2, -np.pi / 2, 0.0, 0.0, 0.0))
+    assert lwr.campaign.q0[0] == (0.0, 0.6, 0.0, -1.2, 0.0, 0.9, 0.0)

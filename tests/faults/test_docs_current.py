@@ -28,4 +28,4 @@ def test_urdf_doc_shows_a_trial_spec_naming_a_urdf_arm_and_that_it_works(tmp_pat
     path = tmp_path / "arm.urdf"
     path.write_text(lwr4_urdf())
     spec = TrialSpec(robot=str(path), robot_effector="flange", testbed="urdf", duration=0.1)
-    assert spec.steps == 20
+    assert spec.steps == 100  # a URDF arm's default Ts: 1 ms

@@ -261,7 +261,8 @@ def test_core_equals_python_urdf_arm(loops_run, tmp_path):
 
     path = tmp_path / "lwr4.urdf"
     path.write_text(lwr4_urdf())
-    spec = TrialSpec(controller="tac", duration=0.6, robot=str(path), robot_effector="flange", testbed="urdf")
+    spec = TrialSpec(controller="tac", duration=0.6, robot=str(path), robot_effector="flange", testbed="urdf",
+                     q0=trial.Q_PAPER, Ts=0.005)  # (not the URDF arm's defaults: its hold pose, 1 ms)
     for plant in ("mujoco", "ideal"):
         core, py = both(spec, loops_run, plant=plant)
         assert len(core) > 5

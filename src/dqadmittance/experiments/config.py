@@ -43,8 +43,10 @@ Readings and choices that the paper leaves open (each also documented on its fie
   path of a 7-joint URDF arm with ``robot_effector`` (its effector link). Where not set, the
   robot chooses ``sim.Ts`` (LWR4+ 5 ms, Panda 1 ms as its FCI, URDF 1 ms), ``sim.preset``
   (``lwr4`` / ``panda`` / ``urdf``, :mod:`dqadmittance.sim.robot_choice`), ``wrench.q0`` and
-  ``campaign.q0``; the joint limits that bound q0 and the q_d draws are the robot's. A URDF arm
-  takes the LWR4+'s q0 defaults, checked against its limits (set them for another arm).
+  ``campaign.q0`` (and ``contact.q0``); the joint limits that bound q0 and the q_d draws are the
+  robot's. A URDF arm's q0 defaults are chosen inside its limits, away from singular
+  configurations, by the rule of :mod:`dqadmittance.sim.robot_choice` ("start poses": the middle
+  of each joint's range, nudged where the pose Jacobian's σ₆ is below 0.08).
 * Panda q0 (our choice, as for the LWR4+): ``wrench.q0`` = Franka's "ready" pose
   (0, −π/4, 0, −3π/4, 0, π/2, π/4); ``campaign.q0`` = (0, −0.3, 0, −2.2, 0, 2.6, 0.8),
   (1.2, −0.1, 0.2, −2.0, −0.2, 2.2, −0.4), (−1.3, 0, −0.3, −2.2, 0.3, 2.7, 0.4): reachable
@@ -757,18 +759,34 @@ ROBOT_DEFAULTS: dict[str, dict[str, Any]] = {
 }
 
 
-def _robot_defaults(robot: Any) -> dict[str, Any]:
+def _robot_defaults(robot: Any, effector: Any = "") -> dict[str, Any]:
     from ..sim.robot_choice import URDF_PRESET, URDF_TS, is_urdf
 
     if is_urdf(robot):
-        return {"sim.Ts": URDF_TS, "sim.preset": URDF_PRESET}
+        return {"sim.Ts": URDF_TS, "sim.preset": URDF_PRESET, **_urdf_q0_defaults(robot, effector)}
     return ROBOT_DEFAULTS.get(robot, {}) if isinstance(robot, str) else {}
+
+
+def _urdf_q0_defaults(robot: str, effector: Any) -> dict[str, Any]:
+    """A 7-joint URDF arm's ``wrench.q0``, ``contact.q0`` (its hold pose) and ``campaign.q0``,
+    chosen inside its limits (:mod:`dqadmittance.sim.robot_choice`, "start poses"); none where
+    the arm cannot be read (``robot`` then names what is wrong) or has n != 7 joints."""
+    from ..errors import DQAdmittanceError
+    from ..sim.robot_choice import campaign_q0s
+
+    if not isinstance(effector, str) or not effector:
+        return {}
+    try:
+        q0s = campaign_q0s(robot, effector)
+    except DQAdmittanceError:
+        return {}
+    return {"wrench.q0": list(q0s[0]), "contact.q0": list(q0s[0]), "campaign.q0": [list(q) for q in q0s]}
 
 
 def _apply_robot_defaults(data: Mapping[str, Any]) -> dict[str, Any]:
     """``data`` with the robot's defaults filled in where a key is not set."""
     data = dict(data)
-    for dotted, value in _robot_defaults(data.get("robot", "lwr4")).items():
+    for dotted, value in _robot_defaults(data.get("robot", "lwr4"), data.get("robot_effector", "")).items():
         section, key = dotted.split(".")
         table = data.get(section, {})
         if not isinstance(table, Mapping) or key in table:

@@ -77,6 +77,9 @@ MAX_TS = 0.1
 #: at most this many physics sub-steps per control period (``Ts / testbed.timestep``)
 MAX_SUBSTEPS = 1000
 
+#: the SI admittance-gain settings of a TrialSpec (translation first), resolved to M_d, B_d, K_d
+SI_GAIN_FIELDS = ("mass", "stiffness", "damping", "damping_ratio")
+
 #: arrays of every log, in this order (plus ``diag_<key>`` per diagnostics key)
 LOG_FIELDS = ("t", "q", "dq", "q_true", "tau_cmd", "tau_applied", "x", "x_c", "x_d", "wrench_eff", "wrench_c", "d")
 _META_KEY = "__meta__"
@@ -137,16 +140,22 @@ class TrialSpec:
     Attributes:
         controller: ``"tidfl" | "tpid" | "tac" | "tac_nodbar"`` (TAC without D̄, the ablation).
         controller_options: keyword options of the controller (JSON-able), e.g. ``{"K_Pq": 25}``.
-        q0: initial joint angles [rad] (7); default the paper's [0, 0.5, π/2, −π/2, 0, 0, 0].
+        q0: initial joint angles [rad] (7); default (``None``) the robot's hold pose
+            (:func:`~.robot_choice.hold_q0`): the LWR4+'s is the paper's [0, 0.5, π/2, −π/2, 0, 0, 0],
+            the Panda's Franka's ready pose, a URDF arm's chosen inside its limits away from
+            singular configurations.
         q_d: desired joint angles [rad] (x_d = FK(q_d)), or ``None``.
         x_d: desired pose as vec8 (unit DQ), or ``None``. With neither, x_d = x(0) (hold the
             initial pose: the wrench experiment).
         duration: simulated time [s]; the trial has round(duration / Ts) steps.
-        Ts: control period [s] (default 5 ms).
+        Ts: control period [s]; default (``None``) the robot's: LWR4+ 5 ms (the paper), Panda
+            and a URDF arm 1 ms (:func:`~.robot_choice.default_Ts`).
         initial_condition: ``"x0"`` → x_c(0) = x(0) (free motion), ``"xd"`` → x_c(0) = x_d.
         payload: a :class:`Payload` (or its dict), or ``None``.
-        testbed: a preset name or a :class:`TestbedConfig` (default ``"lwr4"``).
-        M_d, B_d, K_d: admittance gains (scalar × I₆, 6 diagonal values, or 6×6); paper 1.5/300/100.
+        testbed: a preset name or a :class:`TestbedConfig`; default (``None``) the robot's preset:
+            ``"lwr4"``, ``"panda"``, or ``"urdf"`` for a URDF arm.
+        M_d, B_d, K_d: admittance gains in the DQ-log coordinates, rotation first (scalar × I₆,
+            6 diagonal values, or 6×6); paper 1.5/300/100 (the default).
         shortest_path: admittance option (default False, the paper).
         seed: seed of the sensor noise.
         velocity_filter_hz: optional low-pass cut-off of the estimator [Hz] (default none).
@@ -163,20 +172,32 @@ class TrialSpec:
             made for another robot (``TestbedConfig.robot``) is refused. The Panda presets are
             ``"panda"`` and ``"panda-ideal"``; the real Panda runs at Ts = 1 ms. Or the path of
             a 7-joint URDF arm (``*.urdf``, with ``robot_effector``; preset ``"urdf"``, see
-            :mod:`dqadmittance.sim.robot_choice`).
+            :mod:`dqadmittance.sim.robot_choice`). Or a :class:`~dqadmittance.model.RobotModel`
+            with no armature: one of :func:`~dqadmittance.robots.from_urdf` is held as its URDF
+            text and effector (``robot_effector`` then comes from the model), one of
+            ``dqa.robot("lwr4" | "panda")`` as its name; the trial builds its models from it
+            with the testbed's armature.
         robot_effector: the effector link of a URDF robot; ``None`` for a built-in robot.
+        mass, stiffness, damping, damping_ratio: the admittance gains in SI units instead of
+            ``M_d``, ``B_d``, ``K_d``: 6 values each, translation first ``[x, y, z, rx, ry, rz]``
+            (or ``dict(translation=..., rotation=...)``): mass [kg ×3, kg m² ×3], stiffness
+            [N/m ×3, N m/rad ×3], damping [N s/m ×3, N m s/rad ×3] *or* damping_ratio ζ
+            (``b = 2 ζ √(k m)``); an omitted one takes the paper's value (0.375, 75, 25;
+            docs/GAINS.md). Resolved on construction to ``M_d = 4 × mass`` etc. (rotation first;
+            these four are then ``None``, and ``si_gains`` gives them back); refused together with
+            a ``M_d``/``B_d``/``K_d`` other than the paper's.
     """
 
     controller: str = "tac"
     controller_options: dict = field(default_factory=dict)
-    q0: Any = Q_PAPER
+    q0: Any = None
     q_d: Any = None
     x_d: Any = None
     duration: float = 10.0
-    Ts: float = 0.005
+    Ts: float | None = None
     initial_condition: str = "x0"
     payload: Any = None
-    testbed: Any = "lwr4"
+    testbed: Any = None
     M_d: Any = 1.5
     B_d: Any = 300.0
     K_d: Any = 100.0
@@ -187,14 +208,25 @@ class TrialSpec:
     sensor_faults: tuple = ()
     trajectory: Any = None
     push: tuple = ()
-    robot: str = "lwr4"
+    robot: Any = "lwr4"
     robot_effector: str | None = None
+    mass: Any = None
+    stiffness: Any = None
+    damping: Any = None
+    damping_ratio: Any = None
 
     def __post_init__(self):
         put = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
         robot, effector = robot_choice.check_robot(self.robot, self.robot_effector)
         put("robot", robot)
         put("robot_effector", effector)
+        if self.q0 is None:
+            put("q0", robot_choice.hold_q0(robot, effector))
+        if self.Ts is None:
+            put("Ts", robot_choice.default_Ts(robot))
+        if self.testbed is None:
+            put("testbed", robot_choice.default_preset(robot))
+        self._resolve_si_gains()
         if not isinstance(self.controller, str) or self.controller not in CONTROLLER_NAMES:
             raise UnknownNameError("controller", show(self.controller) if not isinstance(self.controller, str) else self.controller, CONTROLLER_NAMES)
         if not isinstance(self.controller_options, dict):
@@ -258,10 +290,19 @@ class TrialSpec:
         elif not isinstance(self.testbed, TestbedConfig):
             raise InvalidInputError(f"testbed must be a preset name or a TestbedConfig, got {type(self.testbed).__name__}")
         made_for = self.testbed_config.robot
+        mine = "a URDF arm" if self.robot_effector is not None else repr(self.robot)
+        fix = f"testbed={robot_choice.default_preset(self.robot)!r} (the default for {mine})"
         if made_for is not None and made_for != self.robot:
             raise InvalidInputError(
                 f"testbed {self.testbed_config.name!r} is made for robot {made_for!r}, but the trial's robot is "
-                f"{self.robot!r}; allowed: robot={made_for!r}, or a testbed for {self.robot!r}"
+                f"{mine}; allowed: robot={made_for!r}, or a testbed for {mine}: {fix}"
+            )
+        scale = np.asarray(self.testbed_config.link_scale, dtype=float)
+        if self.robot_effector is not None and not np.all(scale == 1.0):
+            raise InvalidInputError(
+                f"testbed {self.testbed_config.name!r} scales the controller model's links (link_scale = "
+                f"{self.testbed_config.link_scale!r}), which a URDF arm does not support; allowed: {fix}, or a "
+                f"TestbedConfig with link_scale=1 (edit the URDF's inertials for a model error)"
             )
         substeps = self.Ts / self.testbed_config.timestep
         if substeps > MAX_SUBSTEPS + 1e-9:
@@ -289,6 +330,41 @@ class TrialSpec:
         self._check_task()
 
         self._check_controller_and_admittance()
+
+    def _resolve_si_gains(self) -> None:
+        """``mass``, ``stiffness``, ``damping`` | ``damping_ratio`` (SI, translation first) →
+        ``M_d``, ``B_d``, ``K_d`` (DQ-log, rotation first: 4 × the SI value; docs/GAINS.md)."""
+        si = {key: getattr(self, key) for key in SI_GAIN_FIELDS}
+        if all(value is None for value in si.values()):
+            return
+        given = [key for key, value in si.items() if value is not None]
+        for key, paper in (("M_d", 1.5), ("B_d", 300.0), ("K_d", 100.0)):
+            value = getattr(self, key)
+            try:
+                is_paper = bool(np.all(np.asarray(value, dtype=float) == paper))
+            except (TypeError, ValueError):
+                is_paper = False
+            if not is_paper:
+                raise InvalidInputError(
+                    f"{key} = {show(value)} and the SI gains ({', '.join(given)}) are mutually exclusive: give the gains "
+                    f"either as M_d, B_d, K_d (DQ-log, rotation first) or as mass, stiffness, damping | damping_ratio "
+                    f"(SI, translation first; docs/GAINS.md), not both"
+                )
+        from ..gains import AdmittanceGains
+
+        gains = AdmittanceGains.from_si(si["mass"], si["damping"], si["stiffness"], damping_ratio=si["damping_ratio"])
+        for key, value in gains.diagonals().items():
+            object.__setattr__(self, key, value)
+        for key in SI_GAIN_FIELDS:
+            object.__setattr__(self, key, None)
+
+    @property
+    def si_gains(self):
+        """The admittance gains in SI units (:class:`~dqadmittance.gains.SIGains`: mass, damping,
+        stiffness, ζ, ω₀ per axis, translation first), from ``M_d``, ``B_d``, ``K_d``."""
+        from ..gains import AdmittanceGains
+
+        return AdmittanceGains.from_dq(self.M_d, self.B_d, self.K_d).to_si()
 
     def _check_task(self) -> None:
         """The trajectory and the pushes (``dqadmittance.tasks``), each a validated object."""
@@ -337,11 +413,14 @@ class TrialSpec:
         return get_preset(self.testbed) if isinstance(self.testbed, str) else self.testbed
 
     def replace(self, **changes) -> "TrialSpec":
-        """A validated copy with ``changes``."""
+        """A validated copy with ``changes``. SI gains among them (``stiffness=...``) replace the
+        resolved ``M_d``, ``B_d``, ``K_d`` (the SI ones not given take the paper's values)."""
         known = {f.name for f in dataclasses.fields(self)}
         bad = sorted(set(changes) - known)
         if bad:
             raise InvalidInputError(f"unknown trial setting(s) {bad}; known: {sorted(known)}")
+        if any(changes.get(k) is not None for k in SI_GAIN_FIELDS) and not {"M_d", "B_d", "K_d"} & set(changes):
+            changes = {"M_d": 1.5, "B_d": 300.0, "K_d": 100.0, **changes}  # new SI gains replace the resolved ones
         return dataclasses.replace(self, **changes)
 
     def to_dict(self) -> dict:
