@@ -84,3 +84,54 @@ def test_si_table_of_the_wrong_type(tmp_path):
     path.write_text("[admittance]\nsi = 3\n")
     with pytest.raises(ConfigError, match=r"admittance.si has the wrong type \(int: 3\)"):
         load_config(path)
+
+
+# -- every command takes the SI gains: --mass, --stiffness, --damping | --damping-ratio ----------
+
+SI_ARGS = ["--stiffness", "500", "400", "300", "50", "40", "30", "--damping-ratio", "1", "1", "1", "0.7", "0.7", "0.7"]
+
+
+def _expected_dq_log():
+    """docs/GAINS.md, computed here: K_d = 4 k and B_d = 4 × 2 ζ √(k m) (m the paper's 0.375),
+    rotation first."""
+    k = [500.0, 400.0, 300.0, 50.0, 40.0, 30.0]
+    zeta = [1.0, 1.0, 1.0, 0.7, 0.7, 0.7]
+    b = [2 * z * math.sqrt(kk * 0.375) for z, kk in zip(zeta, k)]
+    rot_first = lambda v: [4 * x for x in (*v[3:], *v[:3])]  # noqa: E731
+    return rot_first(k), rot_first(b)
+
+
+@pytest.mark.parametrize("command", ["reproduce", "wrench", "campaign", "contact", "config", "sweep"])
+def test_every_experiment_command_takes_si_gains(command):
+    """The options parse on every command and resolve to the DQ-log gains of the configuration."""
+    from dqadmittance.cli import build_parser
+    from dqadmittance.experiments.commands import _config_from_args, si_gain_overrides
+
+    argv = [command, *SI_ARGS] + (["--grid", "campaign.sigma=0.3,0.4"] if command == "sweep" else [])
+    args = build_parser().parse_args(argv)
+    K_d, B_d = _expected_dq_log()
+    if command == "sweep":  # its points' base: the same overrides
+        cfg = load_config(overrides=si_gain_overrides(args))
+    else:
+        cfg = _config_from_args(args, None)
+    assert list(cfg.admittance.K_d) == K_d
+    assert cfg.admittance.B_d == pytest.approx(B_d, rel=1e-15)
+
+
+def test_wrench_run_with_si_gains_stores_the_dq_log_gains(tmp_path, capsys):
+    import json
+
+    from dqadmittance.cli import main
+
+    out = tmp_path / "w"
+    rc = main(["wrench", "--quick", *SI_ARGS, "--set", "wrench.duration=0.05", "--set", "wrench.remove_time=0.03",
+               "--set", "wrench.controllers=['tpid']", "--out", str(out), "--no-progress", "-j", "1"])
+    assert rc == 0, capsys.readouterr().err
+    K_d, B_d = _expected_dq_log()
+    stored = json.loads((out / "manifest.json").read_text())["config_key"]["admittance"]
+    assert stored["K_d"] == K_d and stored["B_d"] == pytest.approx(B_d, rel=1e-15)
+
+
+def test_the_paper_reproduction_keeps_its_dq_log_gains():
+    a = load_config().admittance
+    assert (a.M_d, a.B_d, a.K_d) == (1.5, 300.0, 100.0)

@@ -59,8 +59,41 @@ def add_robot_options(p: argparse.ArgumentParser) -> None:
     ``robot_effector``)."""
     p.add_argument("--robot", metavar="NAME|PATH.urdf",
                    help="the arm: lwr4 (default, the paper's), panda (1 kHz, preset panda) or a 7-joint URDF file "
-                   "(with --effector; preset urdf); it chooses sim.Ts, sim.preset and the q0 defaults unless set")
+                   "(with --effector; preset urdf; a gripper's joints are dropped with a note); it chooses sim.Ts, "
+                   "sim.preset and the q0 defaults unless set (a URDF arm's: inside its limits, docs/ROBOTS.md)")
     p.add_argument("--effector", metavar="FRAME", help="the effector link of a --robot URDF")
+
+
+#: the SI admittance-gain options of every command → their ``[admittance.si]`` keys
+SI_OPTIONS = {"mass": "--mass", "stiffness": "--stiffness", "damping": "--damping", "damping_ratio": "--damping-ratio"}
+
+
+def add_si_gain_options(p: argparse.ArgumentParser) -> None:
+    """``--mass``, ``--stiffness``, ``--damping`` | ``--damping-ratio``: the admittance gains in SI
+    units, 6 values translation first (the configuration's ``[admittance.si]``, docs/GAINS.md)."""
+    si = dict(type=float, nargs=6, default=None, metavar=("X", "Y", "Z", "RX", "RY", "RZ"))
+    p.add_argument("--mass", **si, help="admittance mass per axis, SI, translation first [kg x3, kg m^2 x3] "
+                   "(instead of --set admittance.M_d; M_d = 4 x mass, docs/GAINS.md; default the paper's 0.375)")
+    p.add_argument("--stiffness", **si, help="admittance stiffness per axis, SI, translation first [N/m x3, N m/rad x3] "
+                   "(K_d = 4 x stiffness; default the paper's 25)")
+    damping = p.add_mutually_exclusive_group()
+    damping.add_argument("--damping", **si, help="admittance damping per axis, SI, translation first "
+                         "[N s/m x3, N m s/rad x3] (B_d = 4 x damping; default the paper's 75)")
+    damping.add_argument("--damping-ratio", **si, help="damping ratio zeta per axis, translation first: "
+                         "damping = 2 zeta sqrt(stiffness mass)")
+
+
+def si_gain_overrides(args: argparse.Namespace) -> dict[str, list[float]]:
+    """``--mass``, ``--stiffness``, ``--damping`` | ``--damping-ratio`` (SI, translation first) as
+    ``admittance.si.*`` overrides, checked here so that an error names the option."""
+    given = {key: getattr(args, key, None) for key in SI_OPTIONS}
+    given = {key: value for key, value in given.items() if value is not None}
+    if given:
+        from ..gains import AdmittanceGains
+
+        AdmittanceGains.from_si(**{k: given.get(k) for k in ("mass", "damping", "stiffness")},
+                                damping_ratio=given.get("damping_ratio"), names=SI_OPTIONS)
+    return {f"admittance.si.{key}": list(value) for key, value in given.items()}
 
 
 def robot_overrides(args: argparse.Namespace) -> dict:
@@ -75,6 +108,7 @@ def robot_overrides(args: argparse.Namespace) -> dict:
 
 def _add_config_options(p: argparse.ArgumentParser, *, trials: bool, duration: str | None) -> None:
     add_robot_options(p)
+    add_si_gain_options(p)
     p.add_argument("--config", metavar="FILE", help="TOML configuration (defaults: the paper's values; "
                    "dqadmittance config --write FILE writes every key with its meaning)")
     p.add_argument("--quick", action="store_true", help="a few short trials (CI / smoke test); the statistics mean nothing")
@@ -154,6 +188,7 @@ def _config_from_args(args: argparse.Namespace, duration_key: str | None):
     for text in args.set:
         key, value = parse_assignment(text)
         overrides[key] = value
+    overrides.update(si_gain_overrides(args))
     return load_config(args.config, overrides, quick=args.quick)
 
 
@@ -307,7 +342,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         raise ConfigError("sweep: give exactly one of --config STUDY.toml, --study NAME or --grid KEY=V1,V2,...")
     if args.one_at_a_time and not args.grid:
         raise ConfigError("sweep: --one-at-a-time applies to --grid (a study file sets [study] shape)")
-    overrides = {**robot_overrides(args), **dict(parse_assignment(text) for text in args.set)}
+    overrides = {**robot_overrides(args), **dict(parse_assignment(text) for text in args.set), **si_gain_overrides(args)}
     if args.grid:
         defn = grid_definition(args.grid, one_at_a_time=args.one_at_a_time, base_overrides=overrides, full=args.full)
     else:
@@ -404,6 +439,7 @@ def register(subparsers) -> None:
     p.add_argument("--config", metavar="FILE", help="study TOML file (see dqadmittance.experiments.study)")
     p.add_argument("--study", metavar="NAME", help="a study shipped with the package (robustness, dls, friction_link; docs/STUDIES.md)")
     add_robot_options(p)
+    add_si_gain_options(p)
     p.add_argument("--grid", action="append", default=[], metavar="KEY=V1,V2,...",
                    help="sweep KEY over the values (repeatable: the Cartesian product; KEY1+KEY2=... sets keys together)")
     p.add_argument("--one-at-a-time", action="store_true", help="with --grid: vary one parameter at a time around the base")

@@ -343,7 +343,7 @@ def from_urdf(path: str | os.PathLike, effector: str, *, armature: float | np.nd
             f"joints off the chain from the base to the effector link {effector!r} are dropped: {', '.join(dropped)}; "
             f"their links are held fixed to the link they hang on (their mass counts); the arm is the {n} revolute "
             f"joints {', '.join(map(repr, joints))}",
-            URDFWarning, stacklevel=2,
+            URDFWarning, stacklevel=1,  # its place here: said once per file and process, as check_arm's
         )
     text = chain.with_limits(lim)
     model = _pinocchio_model(text)

@@ -124,9 +124,25 @@ def _payload_from_args(args: argparse.Namespace):
 
 #: the configuration sections that ``simulate`` reads (``--config``, ``--set``)
 SIM_SECTIONS = ("sim", "admittance", "gains", "tac", "task")
+#: keys of other sections that ``simulate`` reads: its default start pose is the robot's hold pose ``wrench.q0``
+SIM_KEYS = ("wrench.q0",)
 
 SATURATED_NOTE = "control periods in which at least one joint torque was clipped to tau_max"
 D_NOTE = "d = |x - x_c|, the vec8 norm of effector pose minus compliant pose (dimensionless)"
+GAP_NOTE = "the same two poses: distance between their origins, angle of the rotation between them"
+
+
+def pose_gap(a, b) -> tuple[float, float]:
+    """``(mm, deg)`` between two poses (vec8 unit DQ): the distance between their positions
+    [mm] and the angle of the rotation from one to the other [deg] (sign-invariant: x and -x
+    are the same pose)."""
+    import numpy as np
+    from dqrobotics import DQ, translation, vec3
+
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    dp = np.asarray(vec3(translation(DQ(a)))) - np.asarray(vec3(translation(DQ(b))))
+    cos_half = min(1.0, abs(float(a[:4] @ b[:4])) / (np.linalg.norm(a[:4]) * np.linalg.norm(b[:4])))
+    return float(np.linalg.norm(dp) * 1e3), float(np.degrees(2.0 * np.arccos(cos_half)))
 E_NOTE = "|x - x_d|, vec8 norm, sign-invariant (dimensionless)"
 
 
@@ -140,31 +156,18 @@ def _config(args: argparse.Namespace):
     overrides = robot_overrides(args)
     for text in args.set:
         key, value = parse_assignment(text)
-        if key.split(".")[0] not in SIM_SECTIONS:
+        if key.split(".")[0] not in SIM_SECTIONS and key not in SIM_KEYS:
             raise ConfigError(
-                f"--set {text!r}: simulate reads only the {', '.join(SIM_SECTIONS)} sections of the configuration; "
-                f"{key.split('.')[0]!r} is for the experiments (reproduce, wrench, campaign)"
+                f"--set {text!r}: simulate reads only the {', '.join(SIM_SECTIONS)} sections of the configuration "
+                f"and {', '.join(SIM_KEYS)} (its default start pose; or give --q0); {key.split('.')[0]!r} is for the "
+                f"experiments (reproduce, wrench, campaign, contact)"
             )
         overrides[key] = value
     overrides.update(si_gain_overrides(args))
     return load_config(args.config, overrides)
 
 
-#: the SI gain options of ``simulate`` → their ``[admittance.si]`` keys
-SI_OPTIONS = {"mass": "--mass", "stiffness": "--stiffness", "damping": "--damping", "damping_ratio": "--damping-ratio"}
-
-
-def si_gain_overrides(args: argparse.Namespace) -> dict[str, list[float]]:
-    """``--mass``, ``--stiffness``, ``--damping`` | ``--damping-ratio`` (SI, translation first) as
-    ``admittance.si.*`` overrides, checked here so that an error names the option."""
-    given = {key: getattr(args, key, None) for key in SI_OPTIONS}
-    given = {key: value for key, value in given.items() if value is not None}
-    if given:
-        from ..gains import AdmittanceGains
-
-        AdmittanceGains.from_si(**{k: given.get(k) for k in ("mass", "damping", "stiffness")},
-                                damping_ratio=given.get("damping_ratio"), names=SI_OPTIONS)
-    return {f"admittance.si.{key}": list(value) for key, value in given.items()}
+from ..experiments.commands import SI_OPTIONS, si_gain_overrides  # noqa: E402  (every command's SI gain options)
 
 
 def _target(args: argparse.Namespace, q0):
@@ -315,7 +318,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         raise InvalidInputError(f"--video needs --plant mujoco, got --plant {plant}")
     base = cfg.sim.testbed_config() if args.preset is None else build_testbed(args.preset, dict(cfg.sim.testbed))
     testbed = build_testbed(base, testbed_overrides(args))
-    q0 = tuple(args.q0) if args.q0 is not None else tuple(cfg.wrench.q0)  # lwr4: the paper's Q_PAPER
+    q0 = tuple(args.q0) if args.q0 is not None else tuple(cfg.wrench.q0)  # the robot's hold pose (lwr4: the paper's)
     request = TrialRequest(id="simulate", experiment="simulate", controller=args.controller, q0=q0, q_d=None,
                            duration=args.duration, seed=args.seed, **common_fields(cfg))
     a = cfg.admittance
@@ -380,8 +383,13 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         d = log.d
         x, x_d = log.x[-1], log.x_d[-1]
         e = min(np.linalg.norm(x - x_d), np.linalg.norm(x + x_d))
+        gap = np.array([pose_gap(a, b) for a, b in zip(log.x, log.x_c)])
         print(f"  final d {d[-1]:.4g}, max d {d.max():.4g}   ({D_NOTE})")
+        print(f"  x - x_c: final {gap[-1, 0]:.4g} mm, {gap[-1, 1]:.4g} deg; max {gap[:, 0].max():.4g} mm, "
+              f"{gap[:, 1].max():.4g} deg   ({GAP_NOTE})")
         print(f"  final |x - x_d| {e:.4g}   ({E_NOTE})")
+        mm, deg = pose_gap(x, x_d)
+        print(f"  x - x_d: final {mm:.4g} mm, {deg:.4g} deg   (the effector's distance and rotation angle from x_d)")
         if spec.trajectory is not None:
             from ..tasks.trajectory import position_of
 
@@ -451,7 +459,8 @@ def register(subparsers) -> None:
     p.add_argument("--controller", choices=CONTROLLER_NAMES, default="tac",
                    help="inner loop (default tac; tac_nodbar: TAC without D̄, the ablation, not in the paper)")
     p.add_argument("--duration", type=float, default=10.0, help="simulated time [s] (default 10)")
-    p.add_argument("--q0", help="start configuration [rad] (default the paper's 0 0.5 1.5708 -1.5708 0 0 0)", **_floats7("q0"))
+    p.add_argument("--q0", help="start configuration [rad] (default wrench.q0, the robot's hold pose: lwr4 the paper's "
+                   "0 0.5 1.5708 -1.5708 0 0 0; a URDF arm's chosen inside its limits, docs/ROBOTS.md)", **_floats7("q0"))
     target = p.add_mutually_exclusive_group()
     target.add_argument("--target-q", help="desired configuration q_d [rad]: x_d = fkm(q_d) (default: hold x(0))", **_floats7("q"))
     target.add_argument("--target-offset", help="q_d = q0 + these offsets [rad]", **_floats7("dq"))
@@ -464,16 +473,9 @@ def register(subparsers) -> None:
                    help="time the payload is removed [s] (default never; config key wrench.remove_time)")
     p.add_argument("--config", metavar="FILE", help="experiment configuration TOML (dqadmittance config --write FILE); "
                    "its sim, admittance, gains, tac and task sections are used; the command-line options win")
-    si = dict(type=float, nargs=6, default=None, metavar=("X", "Y", "Z", "RX", "RY", "RZ"))
-    p.add_argument("--mass", **si, help="admittance mass per axis, SI, translation first [kg x3, kg m^2 x3] "
-                   "(instead of --set admittance.M_d; M_d = 4 x mass, docs/GAINS.md; default the paper's 0.375)")
-    p.add_argument("--stiffness", **si, help="admittance stiffness per axis, SI, translation first [N/m x3, N m/rad x3] "
-                   "(K_d = 4 x stiffness; default the paper's 25)")
-    damping = p.add_mutually_exclusive_group()
-    damping.add_argument("--damping", **si, help="admittance damping per axis, SI, translation first "
-                         "[N s/m x3, N m s/rad x3] (B_d = 4 x damping; default the paper's 75)")
-    damping.add_argument("--damping-ratio", **si, help="damping ratio zeta per axis, translation first: "
-                         "damping = 2 zeta sqrt(stiffness mass)")
+    from ..experiments.commands import add_si_gain_options
+
+    add_si_gain_options(p)
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a configuration key of those sections, e.g. admittance.K_d=50, gains.K_Pq=30, "
                    "sim.Ts=0.002, sim.testbed.ft_filter_hz=10 (repeatable)")
