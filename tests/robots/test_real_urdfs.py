@@ -77,3 +77,49 @@ def test_the_gripper_mass_stays_on_the_arm():
     # each model's total mass: the bare one plus the fingers
     total = lambda r: mujoco.MjModel.from_xml_string(r.mjcf()).body_subtreemass[0]  # noqa: E731
     assert total(robot) == pytest.approx(total(bare) + fingers, rel=1e-12)
+
+
+def _menagerie_fr3_arm() -> mujoco.MjModel:
+    """MuJoCo Menagerie's FR3 (fr3.xml) reduced to its arm: meshes (not shipped) and every geom
+    (its bodies' inertials are explicit), actuators, the fingers' tendon, equality and slide
+    joints and the keyframe removed; its armature set to 0 (a URDF has none)."""
+    spec = mujoco.MjSpec.from_string((DATA / "fr3.xml").read_text())
+    for items in (spec.geoms, spec.meshes, spec.actuators, spec.tendons, spec.equalities, spec.keys):
+        for item in list(items):
+            spec.delete(item)
+    for joint in list(spec.joints):
+        if joint.type == mujoco.mjtJoint.mjJNT_SLIDE:
+            spec.delete(joint)
+    model = spec.compile()
+    model.dof_armature[:] = 0.0
+    return model
+
+
+def test_menagerie_fr3_mjcf_against_the_fr3_urdf():
+    """The same arm described twice (docs/URDF.md, "A MuJoCo MJCF of the same arm"): the MJCF's M
+    and g (MuJoCo) within 1.5 % of the URDF's (Pinocchio), the hand's pose within 1 mm and 1e-3."""
+    import pinocchio as pin
+
+    robot, _ = load("fr3.urdf", "fr3_hand_tcp")
+    model = _menagerie_fr3_arm()
+    assert [model.joint(i).name for i in range(model.njnt)] == [f"fr3_joint{i}" for i in range(1, 8)]
+    data = mujoco.MjData(model)
+    pdata = robot.pin_model.createData()
+    hand = robot.pin_model.getFrameId("fr3_hand")
+    worst = [0.0, 0.0]
+    for q in ([0.0, 0.0, 0.0, -2.337, 0.0, 2.531, 0.0], [0.3, -0.4, 0.2, -2.0, 0.3, 1.8, 0.5], [-0.5, 0.6, -0.3, -1.2, -0.4, 2.6, -0.8]):
+        q = np.array(q)
+        data.qpos[:] = q
+        data.qvel[:] = 0
+        mujoco.mj_forward(model, data)
+        M = np.zeros((7, 7))
+        mujoco.mj_fullM(model, data, M)
+        M_u, g_u = robot.mass_matrix(q), robot.gravity(q)
+        worst[0] = max(worst[0], np.abs(M - M_u).max() / np.abs(M_u).max())
+        worst[1] = max(worst[1], np.linalg.norm(data.qfrc_bias - g_u) / np.linalg.norm(g_u))
+        pin.framesForwardKinematics(robot.pin_model, pdata, q)
+        place = pdata.oMf[hand]
+        np.testing.assert_allclose(data.body("hand").xpos, place.translation, rtol=0, atol=1e-3)
+        np.testing.assert_allclose(data.body("hand").xmat.reshape(3, 3), place.rotation, rtol=0, atol=1e-3)
+    assert worst[0] <= 0.015 and worst[1] <= 0.015, worst
+    print(f"fr3.xml vs fr3.urdf: M within {worst[0]:.2%} of max|M|, g within {worst[1]:.2%} of |g|")
