@@ -82,6 +82,30 @@ DEPARTURES: tuple[Departure, ...] = (
         ("tac.projection",),
     ),
     Departure(
+        "TAC's update: forward Euler, unbounded (the paper's law); a bounded update and a clip onto Ω are options, off by default",
+        "â advances by Ts·â̇ of eq. 26 at every step. tac.rate_limit > 0 bounds |â̇ᵢ| and tac.clip_to_region clips each "
+        "âᵢ into its sub-interval of Ω after the update; both are off by default (the paper says neither). Where an "
+        "eigenvalue σᵢ + âᵢ of M + D̄ is ≤ 0, cond(M + D̄) is logged as +inf and the step flagged (diag_md_indefinite): "
+        "a violation of cond(M + D̄) < cond(M), never an improvement.",
+        "Inside Ω the nominal rate −L Yᵀ s is unbounded: one Euler step can leave Ω by any amount (measured: â₃ jumps "
+        "to 3730 kg m² in one step, and â₇ to −0.17, making M + D̄ indefinite), and the projection returns at L·Λ = "
+        "1 kg m²/s only (docs/CONTROLLERS.md, 'How far one step of â can go').",
+        "tests/compiled/test_compiled_inner.py::test_departures_are_off_by_default_and_the_paper_step_is_unchanged, "
+        "tests/compiled/test_compiled_inner.py::test_indefinite_m_plus_dbar_gives_inf_and_the_flag_in_both_backends",
+        ("tac.rate_limit", "tac.clip_to_region", "tac.Lambda"),
+    ),
+    Departure(
+        "An ablation controller: TAC without D̄ (not in the default campaign)",
+        "Controller tac_nodbar is TAC's law with Y â ≡ 0 (â ≡ 0, no adaptation), the same code path. The default "
+        "campaign runs the paper's three controllers; campaign.controllers may add it (the study --study ablation "
+        "does), and then the report judges 'D̄ improves the error / the control signal / failures' on TAC vs TAC "
+        "without D̄, leaving the paper's tables and tests as they are.",
+        "The paper never runs TAC without D̄, so it cannot show what D̄ itself does; the ablation is that comparison.",
+        "tests/controllers/test_tac.py::test_tac_without_dbar_converges_with_exactly_no_conditioning, "
+        "tests/experiments/test_exp_campaign.py::test_a_real_campaign_with_the_ablation_judges_the_dbar_claims_beside_the_papers",
+        ("campaign.controllers",),
+    ),
+    Departure(
         "TPID limit-cycles in the wrench experiment",
         "Measured, not tuned away: with the payload on, TPID oscillates at about 30 Hz on joints 6–7 (the torque capped by the 38 N m limit); TIDFL and TAC stay smooth.",
         "TPID's unit-inertia law, the admittance and the payload's inertial force close a loop that is unstable at "

@@ -65,6 +65,7 @@ CLAIM_GROUPS: tuple[tuple[str, str], ...] = (
     ("control", "Control signal (Table 4, Figs. 10)"),
     ("conditioning", "TAC: cond(M + D̄) < cond(M) (Sec. 5.3.2, Fig. 8)"),
     ("failures", "Failure counts (diverged / safety stop; not tested in the paper)"),
+    ("ablation", "D̄ ablation: TAC vs TAC without D̄ (added claims, not the paper's)"),
     ("other", "Other claims"),
 )
 _GROUP_TITLE = dict(CLAIM_GROUPS)
@@ -88,6 +89,8 @@ def claim_group(row: Mapping[str, Any]) -> str:
         return "conditioning"
     if claim.startswith("fail_"):
         return "failures"
+    if claim.startswith("dbar_"):
+        return "ablation"
     return "other"
 
 
@@ -118,14 +121,23 @@ LONG_HORIZON_CLAIMS = _long_horizon_claims()
 BASES = ("complete pairs", "failures included")
 
 
-def _judge(df: pd.DataFrame, basis: str, **kw) -> pd.DataFrame:
-    """The paper's claims and the long-horizon ones on one point's frame, on ``basis``."""
-    from .claims import CLAIMS, evaluate_claims, evaluate_claims_failures_included
+def _judge(df: pd.DataFrame, basis: str, controllers: Sequence[str] | None = None, **kw) -> pd.DataFrame:
+    """The paper's claims and the long-horizon ones on one point's frame, on ``basis``; the
+    claims of the ablation of D̄ where the point runs TAC and TAC without D̄.  ``controllers``
+    (the point's ``campaign.controllers``; default: the paper's three): only the claims whose
+    controllers the point runs."""
+    from .claims import ABLATION, ABLATION_CLAIMS, CLAIMS, evaluate_claims, evaluate_claims_failures_included
 
+    ran = set(("tidfl", "tpid", "tac") if controllers is None else controllers)
     fn = evaluate_claims if basis == BASES[0] else evaluate_claims_failures_included
-    parts = [fn(df, claims=CLAIMS, **kw)]
+    mine = [c for c in CLAIMS if {c.a, c.b} - {""} <= ran]
+    parts = [fn(df, claims=mine, **kw)] if mine else []
+    if set(ABLATION) <= ran:
+        parts.append(fn(df, claims=ABLATION_CLAIMS, **kw))
     for metric in dict.fromkeys(c.metric for c in LONG_HORIZON_CLAIMS):
-        mine = [c for c in LONG_HORIZON_CLAIMS if c.metric == metric]
+        mine = [c for c in LONG_HORIZON_CLAIMS if c.metric == metric and {c.a, c.b} <= ran]
+        if not mine:
+            continue
         vals = pd.to_numeric(df[metric], errors="coerce") if metric in df.columns else pd.Series(dtype=float)
         if not np.isfinite(vals.to_numpy(float)).any():  # e.g. "after 20 s" of 20 s trials: not judged
             parts.append(pd.DataFrame([{"claim": c.claim, "description": c.description, "metric": c.metric, "a": c.a,
@@ -162,7 +174,7 @@ def evaluate_points(study, *, seed: int | None = None, n_boot: int = 2000, alpha
         if p.id not in frames:
             continue
         df = frames[p.id]
-        ev = _judge(df, basis, seed=seed, n_boot=n_boot, alpha=alpha)
+        ev = _judge(df, basis, controllers=p.cfg.campaign.controllers, seed=seed, n_boot=n_boot, alpha=alpha)
         ev["pairs_at_point"] = p.n_pairs
         ev.insert(0, "role", p.role)
         ev.insert(0, "point", p.label)
