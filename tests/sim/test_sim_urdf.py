@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import itertools
 import re
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -80,7 +81,9 @@ def test_simulate_a_urdf_arm_without_q0_starts_at_its_hold_pose(tmp_path, capsys
     name, effector, _, _ = ARMS[arm]
     log, _ = _simulate(tmp_path, capsys, arm)
     assert log.meta["status"] == "ok"
-    robot = from_urdf(DATA / name, effector)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the note on the gripper's joints (tested above)
+        robot = from_urdf(DATA / name, effector)
     expected = _hold_pose_by_the_rule(robot)
     np.testing.assert_allclose(log.q_true[0], expected, rtol=0, atol=1e-6)  # the rule (rounded to 1 µrad)
     width = robot.q_max - robot.q_min
@@ -129,3 +132,27 @@ def test_simulate_reads_wrench_q0_and_names_q0_for_the_other_sections(tmp_path, 
     rc = main(["simulate", "--set", "campaign.q0=[[0,0,0,0,0,0,0]]", "--duration", "0.02", "--out", str(tmp_path / "t")])
     err = capsys.readouterr().err
     assert rc == 2 and "wrench.q0 (its default start pose; or give --q0)" in err, err
+
+
+def test_a_six_joint_arm_is_refused_by_the_trial_commands_saying_which_take_it(tmp_path, capsys):
+    """The UR5 (6 joints): `model` takes it; simulate, every experiment and TrialSpec refuse it
+    with one message that says so and names what does take it."""
+    from dqadmittance.errors import InvalidInputError
+    from dqadmittance.sim.trial import TrialSpec
+
+    ur5 = ["--robot", str(DATA / "ur5_robot.urdf"), "--effector", "ee_link"]
+    needle = ("has 6 joints; every trial — simulate, wrench, campaign, contact, reproduce, sweep and TrialSpec — takes "
+              "7-joint arms only")
+    assert main(["model", *ur5[1:], "--samples", "3"]) == 0
+    capsys.readouterr()
+    for argv in (["simulate", *ur5, "--duration", "0.01", "--out", str(tmp_path / "s")],
+                 ["wrench", *ur5, "--quick", "--out", str(tmp_path / "w")], ["config", *ur5]):
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert needle in err and "`dqadmittance model` and robots.from_urdf take any n" in err, err
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # its wrist inertias (tests/boundaries)
+        arm = from_urdf(DATA / "ur5_robot.urdf", "ee_link")
+        with pytest.raises(InvalidInputError, match=needle):
+            TrialSpec(robot=arm, duration=0.01)
+    assert not (tmp_path / "s").exists() or not any((tmp_path / "s").iterdir())
