@@ -32,6 +32,13 @@ Readings and choices that the paper leaves open (each also documented on its fie
   in place of J⁺ in every inner loop, ``σ_k/(σ_k² + λ²)`` with ``λ² = (1 − (σ₆/ε)²) λ_max²``
   below ``σ₆ = ε`` and no damping above (Nakamura & Hanafusa 1986; Chiaverini 1997).
   ``gains.dls_epsilon = gains.dls_lambda_max = 0.03`` by default (docs/CONTROLLERS.md).
+* ``gains.K_Pq``, ``gains.K_Dq``, ``gains.K_Iq``: a number (× I₇), 7 values (one per joint) or
+  ``"auto"``: the gains designed for the arm by :func:`dqadmittance.inner_gains.design_gains`
+  (from its model at the trial's Ts and start configuration q0, per controller; docs/GAINS.md),
+  resolved when a trial's controller options are made
+  (:meth:`~dqadmittance.experiments.trials.TrialRequest.controller_options`). Default: the
+  paper's 25, 10, 10 for the LWR4+ (unchanged), ``"auto"`` for every other robot
+  (:data:`DESIGNED_GAINS`, in the robot's defaults below); a value given wins, key by key.
 * ``[admittance.si]`` (not in the paper): the admittance gains in SI units instead of the DQ-log
   ``M_d``, ``B_d``, ``K_d``: ``mass`` [kg ×3, kg m² ×3], ``stiffness`` [N/m ×3, N m/rad ×3] and
   ``damping`` [N s/m ×3, N m s/rad ×3] *or* ``damping_ratio`` (ζ, ``b = 2 ζ √(k m)``), each 6
@@ -311,6 +318,12 @@ def _coerce(key: str, value: Any, meta: Mapping[str, Any]) -> Any:
             except InvalidInputError as err:
                 raise ConfigError(f"{key}[{i}] = {text!r} is not allowed: {err}") from None
         return tuple(value)
+    if kind == "joint_gain":  # "auto" (designed for the arm: dqadmittance.inner_gains), a number (x I7) or one per joint
+        if isinstance(value, str) and value == "auto":
+            return "auto"
+        if isinstance(value, (list, tuple)):
+            return _coerce_vec(key, value, meta)
+        return _as_float(key, value, meta, what=f'"auto", a number or a list of {meta["length"]} numbers')
     if kind == "gain":  # a number (x identity) or one value per axis
         if isinstance(value, (list, tuple)):
             return _coerce_vec(key, value, meta)
@@ -418,13 +431,20 @@ class AdmittanceConfig:
     )
 
 
+#: the "auto" of the inner loops' joint gains (gains.K_Pq, K_Dq, K_Iq)
+_AUTO_DOC = (
+    'or "auto": designed for the arm at the trial\'s Ts and q0 (dqadmittance.inner_gains.design_gains, '
+    'docs/GAINS.md); default the paper\'s for lwr4, "auto" for every other robot'
+)
+
+
 @dataclass(frozen=True)
 class GainsConfig:
     """Joint-space gains of the inner loops (Section 5.1), mapped to task space every step."""
 
-    K_Pq: float = _spec(25.0, kind="float", gt=0.0, hi=1e12, doc="K_Pq = value * I7")
-    K_Dq: float = _spec(10.0, kind="float", gt=0.0, hi=1e12, doc="K_Dq = value * I7")
-    K_Iq: float = _spec(10.0, kind="float", lo=0.0, hi=1e12, doc="K_Iq = value * I7")
+    K_Pq: Any = _spec(25.0, kind="joint_gain", length=N_JOINTS, gt=0.0, hi=1e12, doc="K_Pq = value * I7, 7 values (one per joint) " + _AUTO_DOC)
+    K_Dq: Any = _spec(10.0, kind="joint_gain", length=N_JOINTS, gt=0.0, hi=1e12, doc="K_Dq = value * I7, 7 values " + _AUTO_DOC)
+    K_Iq: Any = _spec(10.0, kind="joint_gain", length=N_JOINTS, lo=0.0, hi=1e12, doc="K_Iq = value * I7, 7 values " + _AUTO_DOC)
     integral_limit: tuple[float, ...] = _spec(
         default_factory=lambda: (1.0, 1.0, 1.0, 1.0, 0.06, 0.06, 0.06, 0.06),
         kind="vec", length=8, gt=0.0, hi=1e12,
@@ -744,8 +764,13 @@ def _joint_limits(robot: str = "lwr4", effector: str = ""):
 
 
 #: per-robot defaults (dotted key → value) applied where the configuration leaves the key unset
+#: the inner-loop joint gains of every robot but the LWR4+ (whose default is the paper's
+#: 25, 10, 10): designed for the arm (dqadmittance.inner_gains, docs/GAINS.md)
+DESIGNED_GAINS: dict[str, str] = {"gains.K_Pq": "auto", "gains.K_Dq": "auto", "gains.K_Iq": "auto"}
+
 ROBOT_DEFAULTS: dict[str, dict[str, Any]] = {
     "panda": {
+        **DESIGNED_GAINS,
         "sim.Ts": 0.001,
         "sim.preset": "panda",
         "wrench.q0": [0.0, -math.pi / 4, 0.0, -3 * math.pi / 4, 0.0, math.pi / 2, math.pi / 4],
@@ -763,7 +788,7 @@ def _robot_defaults(robot: Any, effector: Any = "") -> dict[str, Any]:
     from ..sim.robot_choice import URDF_PRESET, URDF_TS, is_urdf
 
     if is_urdf(robot):
-        return {"sim.Ts": URDF_TS, "sim.preset": URDF_PRESET, **_urdf_q0_defaults(robot, effector)}
+        return {"sim.Ts": URDF_TS, "sim.preset": URDF_PRESET, **DESIGNED_GAINS, **_urdf_q0_defaults(robot, effector)}
     return ROBOT_DEFAULTS.get(robot, {}) if isinstance(robot, str) else {}
 
 
@@ -1186,6 +1211,7 @@ __all__ = [
     "OutputConfig",
     "QUICK_PRESET",
     "SI_KEYS",
+    "DESIGNED_GAINS",
     "ROBOT_DEFAULTS",
     "SimConfig",
     "Table",

@@ -104,12 +104,18 @@ class TrialRequest:
         return d
 
     def controller_options(self) -> dict[str, Any]:
-        """Keyword options for ``make_controller(self.controller, n=7, Ts=Ts, ...)`` (JSON-able)."""
+        """Keyword options for ``make_controller(self.controller, n=7, Ts=Ts, ...)`` (JSON-able).
+
+        A joint gain ``gains.K_Pq | K_Dq | K_Iq = "auto"`` (the configuration's default for every
+        robot but the LWR4+) becomes the gain designed for the trial's arm here
+        (:func:`dqadmittance.inner_gains.resolve_auto`: the controller's model on the request's
+        testbed, at its Ts and q0)."""
         g = self.gains
+        joint = lambda v: list(v) if isinstance(v, (list, tuple)) else v  # noqa: E731
         opts: dict[str, Any] = {
-            "K_Pq": g["K_Pq"],
-            "K_Dq": g["K_Dq"],
-            "K_Iq": g["K_Iq"],
+            "K_Pq": joint(g["K_Pq"]),
+            "K_Dq": joint(g["K_Dq"]),
+            "K_Iq": joint(g["K_Iq"]),
             "integral_limit": list(g["integral_limit"]),
             "null_space_damping": g.get("null_space_damping", 0.0),
         }
@@ -127,6 +133,16 @@ class TrialRequest:
                 opts["clip_to_region"] = True
         elif self.controller == "tac_nodbar":  # TAC without D̄: TAC's α, no adaptation
             opts["alpha"] = t["alpha"]
+        if any(isinstance(opts[k], str) for k in ("K_Pq", "K_Dq", "K_Iq")):
+            from ..inner_gains import resolve_auto
+
+            testbed = self.preset
+            if self.testbed:
+                from ..sim.testbed import get_preset
+
+                testbed = get_preset(self.preset).replace(**self.testbed)
+            opts = resolve_auto(opts, controller=self.controller, robot=self.robot, effector=self.robot_effector,
+                                Ts=self.Ts, q0=self.q0, testbed=testbed)
         return opts
 
 
