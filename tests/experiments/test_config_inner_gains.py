@@ -103,3 +103,18 @@ def test_a_trial_of_the_panda_runs_the_designed_gains(tmp_path):
     log = run_trial(spec)
     g = design_gains(dqa.robot("panda", armature=0.01, link_scale=1.1), 0.001, "tpid", q=READY)
     assert np.allclose(log.meta["spec"]["controller_options"]["K_Pq"], g.K_Pq, rtol=0, atol=0)
+
+
+def test_simulate_says_which_gains_it_designed(tmp_path, capsys):
+    from dqadmittance.cli import main
+
+    assert main(["simulate", "--robot", "panda", "--controller", "tpid", "--duration", "0.01", "--no-snapshot",
+                 "--set", "gains.K_Dq=30", "--out", str(tmp_path / "o")]) == 0
+    out = capsys.readouterr().out
+    (line,) = [s for s in out.splitlines() if s.startswith("inner gains designed for the arm")]
+    g = design_gains(dqa.robot("panda", armature=0.01, link_scale=1.1), 0.001, "tpid", q=READY)
+    assert "K_Pq = [" in line and "K_Iq = [" in line and "K_Dq" not in line  # the explicit K_Dq is not designed
+    printed = [float(v) for v in line.split("K_Pq = [")[1].split("]")[0].split(", ")]
+    np.testing.assert_allclose(printed, g.K_Pq, rtol=5e-3)  # printed to 3 significant digits
+    assert main(["simulate", "--duration", "0.01", "--no-snapshot", "--out", str(tmp_path / "l")]) == 0
+    assert "inner gains designed" not in capsys.readouterr().out  # the LWR4+: the paper's, nothing to say

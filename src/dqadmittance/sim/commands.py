@@ -345,6 +345,11 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
         use_offscreen_gl()
     print(task_line(spec, plant), flush=True)
+    designed = [k for k in ("K_Pq", "K_Dq", "K_Iq") if getattr(cfg.gains, k) == "auto"]
+    if designed:  # gains.* = "auto": say what the rule chose (dqadmittance.inner_gains, docs/GAINS.md)
+        opts = spec.controller_options
+        print(f"inner gains designed for the arm at q0, Ts = {spec.Ts * 1e3:g} ms (gains.* = \"auto\", docs/GAINS.md): "
+              + "; ".join(f"{k} = {_vec(opts[k])}" for k in designed), flush=True)
     status = 0
     view = None
     if args.view:  # MuJoCo's passive viewer during the run; headless: a note, and no view (sim/viewer.py)
