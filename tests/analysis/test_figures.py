@@ -191,3 +191,19 @@ def test_wrench_in_base_frame_equals_the_per_row_rotation():
     assert np.abs(wrench_in_base_frame(x, w) - ref).max() <= 1e-13 * np.abs(ref).max()
     with pytest.raises(InvalidInputError, match=r"x rows \(T, 8\) and wrenches \(T, 6\)"):
         wrench_in_base_frame(x[:, :3], w)
+
+
+def test_fig8_marks_the_steps_where_m_plus_dbar_is_not_positive_definite(tmp_path):
+    """Such a step has no condition number (logged +inf; older logs: a negative ratio): no point
+    on the cond(M + D̄) curve, a mark instead, and nothing to warn about."""
+    import warnings
+
+    from dqadmittance.analysis.figures import fig8_conditioning
+
+    t = np.arange(200) * 0.005
+    cmd = np.full(200, 9.0)
+    cmd[80:85], cmd[100] = np.inf, -75.6
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        (png,) = fig8_conditioning({"tac": {"t": t, "diag_cond_M": np.full(200, 34.0), "diag_cond_MD": cmd}}, tmp_path)
+    assert png.exists() and png.stat().st_size > 0

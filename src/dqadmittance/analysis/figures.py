@@ -7,7 +7,8 @@ inside ``with figure_formats(pdf=True)`` — the reproduction's ``output.pdf``).
   p_z, m); one figure per controller.
 * :func:`fig7_error_norm` — ``d(t) = ‖vec8(x − x_c)‖`` per controller (log scale).
 * :func:`fig8_conditioning` — ``cond(M)`` (``diag_cond_M``) of every log and
-  ``cond(M + D̄)`` (``diag_cond_MD``) where the log has it (TAC), log scale.
+  ``cond(M + D̄)`` (``diag_cond_MD``) where the log has it (TAC), log scale; the steps where
+  M + D̄ was not positive definite (logged +inf, no point on the curve) are marked.
 * :func:`fig9_error_boxplots`, :func:`fig10_control_boxplots` — box plots of the three
   discrepancy / control metrics per controller from the metrics DataFrame.
 
@@ -38,6 +39,7 @@ from .metrics import (  # noqa: E402
     TRANSIENT_S,
     get_array,
     has_array,
+    md_indefinite,
 )
 
 __all__ = [
@@ -305,6 +307,7 @@ def fig8_conditioning(logs: Mapping[str, Any], out_dir: str | Path, *, stem: str
     """Fig. 8: ``cond(M)`` for every log and ``cond(M + D̄)`` for logs with ``diag_cond_MD``."""
     fig, ax = plt.subplots(figsize=(8, 4))
     data = []
+    indefinite = []
     plotted = 0
     for i, (name, log) in enumerate(_ordered(logs)):
         if has_array(log, "diag_cond_M"):
@@ -314,12 +317,19 @@ def fig8_conditioning(logs: Mapping[str, Any], out_dir: str | Path, *, stem: str
             plotted += 1
         if has_array(log, "diag_cond_MD"):
             t, c = _series(log, "diag_cond_MD")
-            data.append(c)
-            ax.plot(t, c, color=_color(name, i), ls="--", lw=1.2, label=f"cond(M + D̄), {_label(name)}")
+            bad = md_indefinite(c)
+            data.append(np.where(bad, np.nan, c))
+            ax.plot(t, np.where(bad, np.nan, c), color=_color(name, i), ls="--", lw=1.2, label=f"cond(M + D̄), {_label(name)}")
+            if bad.any():
+                indefinite.append((t[bad], _color(name, i), _label(name)))
             plotted += 1
     if not plotted:
         plt.close(fig)
         raise InvalidInputError("no log has diag_cond_M or diag_cond_MD")
+    finite = [v for d in data for v in np.ravel(d) if np.isfinite(v) and v > 0]
+    for ts, color, label in indefinite:  # no condition number there: a mark at the top of the plot
+        ax.plot(ts, np.full(ts.shape, max(finite) if finite else 1.0), "|", color=color, ms=12, mew=1.5,
+                label=f"M + D̄ not positive definite, {label}")
     _positive_log_scale(ax, data)
     ax.set_xlabel("time [s]")
     ax.set_ylabel("condition number [–]")
