@@ -150,6 +150,19 @@ DEPARTURES: tuple[Departure, ...] = (
         "tests/faults/test_sensor_faults.py::test_ft_dropout_long_stops_as_sensor_fault_not_diverged",
         ("sim.testbed.sensor_checks", "sim.testbed.sensor_hold_time"),
     ),
+    Departure(
+        "Inner gains designed for arms other than the LWR4+",
+        "The LWR4+ keeps the paper's joint gains (25, 10, 10). On the Panda and a URDF arm the inner loops' gains "
+        "default to gains designed for the arm (gains.K_Pq, K_Dq, K_Iq = \"auto\", dqadmittance.inner_gains): the "
+        "poles of each task direction at −ω (all three), ω the largest that the sampled loop's margin and the torque "
+        "budget allow at the trial's Ts and q0 (docs/GAINS.md).",
+        "The paper's gains were tuned for the LWR4+ at 5 ms. On the Panda, under a 10 N push against a 500 N/m "
+        "admittance, the effector yields 37–137 mm where x_c yields 20 mm; raised by hand they destabilise the light "
+        "wrist at 1 kHz.",
+        "tests/sim/test_designed_gains.py::test_effector_follows_the_admittance_with_the_designed_gains, "
+        "tests/sim/test_designed_gains.py::test_the_paper_gains_do_not_meet_the_target_on_the_panda",
+        ("gains.K_Pq", "gains.K_Dq", "gains.K_Iq"),
+    ),
 )
 
 
