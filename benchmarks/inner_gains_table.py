@@ -3,7 +3,7 @@
 the tracking of a min-jerk move, and torque saturation. The table of docs/GAINS.md.
 
     .venv/bin/python benchmarks/inner_gains_table.py [--quick] [--robots lwr4 panda fr3 xarm7]
-        [--controllers tidfl tpid tac] [--write]
+        [--controllers tidfl tpid tac] [--plant mujoco|ideal] [--force 10] [--write]
 
 Each arm runs on the MuJoCo testbed with its own preset and control period (LWR4+ ``lwr4`` at
 5 ms, Panda ``panda`` at 1 ms, the FR3 with its Franka Hand and the xArm7 as URDF arms,
@@ -19,9 +19,13 @@ and damping (0.375, 75: its −3 dB bandwidth 6.9 rad/s).
 * move: a min-jerk move (``tasks.trajectory.MinJerk``) to ``q0 + δ``, ``δ_i = ±0.3 rad``
   (the sign away from the nearer limit), in ``MOVE`` s from 0.5 s, then 0.5 s held; the largest
   ``‖p − p_d‖`` during it and at its end (x_d the move; no force but the sensor's noise).
-* saturation: the share of control periods in which a joint torque was clipped to τ_max.
+* saturation: the share of control periods in which a joint torque was clipped to τ_max;
+  overspeed: the control periods in which a joint exceeded its speed limit (the testbed's speed
+  reflex is off by default: counted, not stopped).
 
 ``--quick`` (the test): push 1.5 s, settle 1 s, move 1 s. Default: push 3 s, settle 2 s, move 2 s.
+``--plant ideal`` runs the ideal plant (the exact model, ``run_trial(plant="ideal")``), ``--force F``
+pushes with F newtons.
 ``--write`` replaces the table between the markers in docs/GAINS.md.
 """
 
@@ -71,6 +75,7 @@ class PushResult:
     end_settle: float  # m
     saturation: float  # share of steps
     wall: float  # s
+    overspeed: int = 0  # control periods with a joint beyond its speed limit (the reflex is off)
 
 
 @dataclass
@@ -123,23 +128,25 @@ def _positions(x: np.ndarray) -> np.ndarray:
     return np.array([position_of(r) for r in x])
 
 
-def push_trial(name: str, controller: str, gains: str = "designed", push: float = 1.5, settle: float = 1.0) -> PushResult:
-    """A 10 N push along base x from 0.5 s for ``push`` s, then ``settle`` s free (module doc)."""
+def push_trial(name: str, controller: str, gains: str = "designed", push: float = 1.5, settle: float = 1.0,
+               plant: str = "mujoco", force=FORCE) -> PushResult:
+    """A push (default 10 N along base x) from 0.5 s for ``push`` s, then ``settle`` s free (module doc)."""
     from dqadmittance.sim.trial import run_trial
     from dqadmittance.tasks.wrench_profile import WrenchProfile
 
     Ts = ROBOTS[name][3]
-    profile = WrenchProfile(kind="step", t=T_START, f=FORCE, t_off=T_START + push)
+    profile = WrenchProfile(kind="step", t=T_START, f=tuple(force), t_off=T_START + push)
     spec = _spec(name, controller, gains, T_START + push + settle, push=(profile,))
     t0 = time.perf_counter()
-    log = run_trial(spec, on_divergence="return")
+    log = run_trial(spec, plant=plant, on_divergence="return")
     wall = time.perf_counter() - t0
     steps = int(round(spec.duration / Ts))
     if log.meta["status"] != "ok" or len(log) < steps:
         nan = float("nan")
-        return PushResult(log.meta["status"], nan, nan, nan, nan, nan, log.meta["saturated_steps"] / max(1, len(log)), wall)
+        return PushResult(log.meta["status"], nan, nan, nan, nan, nan, log.meta["saturated_steps"] / max(1, len(log)), wall,
+                          int(log.meta["events"]["overspeed_steps"]))
     px, pc = _positions(log.x), _positions(log.x_c)
-    u = np.asarray(FORCE) / np.linalg.norm(FORCE)
+    u = np.asarray(force, dtype=float) / np.linalg.norm(force)
     k0 = int(round(T_START / Ts))  # the first period with the push
     k1 = int(round((T_START + push) / Ts)) - 1  # its last
     window = slice(k1 + 1 - int(round(0.1 / Ts)), k1 + 1)
@@ -153,6 +160,7 @@ def push_trial(name: str, controller: str, gains: str = "designed", push: float 
         end_settle=float(dist[-1]),
         saturation=log.meta["saturated_steps"] / len(log),
         wall=wall,
+        overspeed=int(log.meta["events"]["overspeed_steps"]),
     )
 
 
@@ -167,7 +175,7 @@ def move_goal(name: str) -> tuple[float, ...]:
     return tuple(float(v) for v in q0 + sign * MOVE_OFFSET)
 
 
-def move_trial(name: str, controller: str, gains: str = "designed", move: float = 1.0) -> MoveResult:
+def move_trial(name: str, controller: str, gains: str = "designed", move: float = 1.0, plant: str = "mujoco") -> MoveResult:
     """A min-jerk move to :func:`move_goal` in ``move`` s from 0.5 s, then 0.5 s held."""
     from dqadmittance.sim.trial import run_trial
     from dqadmittance.tasks.trajectory import MinJerk
@@ -175,7 +183,7 @@ def move_trial(name: str, controller: str, gains: str = "designed", move: float 
     traj = MinJerk({"q": list(move_goal(name))}, move, T_START)
     spec = _spec(name, controller, gains, T_START + move + 0.5, trajectory=traj)
     t0 = time.perf_counter()
-    log = run_trial(spec, on_divergence="return")
+    log = run_trial(spec, plant=plant, on_divergence="return")
     wall = time.perf_counter() - t0
     if log.meta["status"] != "ok" or len(log) < spec.steps:
         return MoveResult(log.meta["status"], float("nan"), float("nan"), log.meta["saturated_steps"] / max(1, len(log)), wall)
@@ -197,12 +205,12 @@ def _pct(v: float) -> str:
     return f"{100 * v:.1f} %"
 
 
-def table(robots, controllers, horizon: dict, out=sys.stdout) -> list[str]:
+def table(robots, controllers, horizon: dict, out=sys.stdout, plant: str = "mujoco", force=FORCE) -> list[str]:
     """Run every row; print and return the Markdown table lines."""
     lines = [
         f"| arm | law | gains | ω [rad/s] | push: x_c yield [mm] | x yield [mm] | \\|x − x_c\\| end of push [mm] | max [mm] | "
-        f"after {horizon['settle']:g} s [mm] | saturated | target | move: max ‖p − p_d‖ [mm] | end [mm] | saturated |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        f"after {horizon['settle']:g} s [mm] | saturated | overspeed [steps] | target | move: max ‖p − p_d‖ [mm] | end [mm] | saturated |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for line in lines:
         print(line, file=out, flush=True)
@@ -210,11 +218,11 @@ def table(robots, controllers, horizon: dict, out=sys.stdout) -> list[str]:
         for controller in controllers:
             for gains in ("paper", "designed"):
                 w = "paper" if gains == "paper" else _bandwidth(name, controller)
-                p = push_trial(name, controller, gains, horizon["push"], horizon["settle"])
-                m = move_trial(name, controller, gains, horizon["move"])
+                p = push_trial(name, controller, gains, horizon["push"], horizon["settle"], plant, force)
+                m = move_trial(name, controller, gains, horizon["move"], plant)
                 status = "" if p.status == "ok" else f" ({p.status})"
                 row = (f"| {LABELS[name]} | {controller.upper()} | {gains} | {w} | {_mm(p.yield_c)} | {_mm(p.yield_x)}{status} | "
-                       f"{_mm(p.end_push)} | {_mm(p.max_distance)} | {_mm(p.end_settle)} | {_pct(p.saturation)} | "
+                       f"{_mm(p.end_push)} | {_mm(p.max_distance)} | {_mm(p.end_settle)} | {_pct(p.saturation)} | {p.overspeed} | "
                        f"{'met' if meets_target(p) else 'not met'} | {_mm(m.max_error)}{'' if m.status == 'ok' else f' ({m.status})'} | "
                        f"{_mm(m.final_error)} | {_pct(m.saturation)} |")
                 lines.append(row)
@@ -251,10 +259,15 @@ def main(argv=None) -> int:
     parser.add_argument("--quick", action="store_true", help="the short horizon (push 1.5 s, settle 1 s, move 1 s)")
     parser.add_argument("--robots", nargs="+", choices=list(ROBOTS), default=list(ROBOTS))
     parser.add_argument("--controllers", nargs="+", choices=CONTROLLERS, default=list(CONTROLLERS))
-    parser.add_argument("--write", action="store_true", help="replace the table in docs/GAINS.md")
+    parser.add_argument("--plant", choices=("mujoco", "ideal"), default="mujoco",
+                        help="the testbed (default) or the ideal plant (the exact model; the table is MuJoCo's)")
+    parser.add_argument("--force", type=float, default=FORCE[0], help="the push along base x [N] (default 10)")
+    parser.add_argument("--write", action="store_true", help="replace the table in docs/GAINS.md (MuJoCo, 10 N only)")
     args = parser.parse_args(argv)
+    if args.write and (args.plant != "mujoco" or args.force != FORCE[0]):
+        parser.error("--write is for the documented table: the mujoco plant and a 10 N push")
     horizon = HORIZONS["quick" if args.quick else "full"]
-    lines = table(args.robots, args.controllers, horizon)
+    lines = table(args.robots, args.controllers, horizon, plant=args.plant, force=(args.force, 0.0, 0.0))
     if args.write:
         write_doc(lines, horizon)
     return 0

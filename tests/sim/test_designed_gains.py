@@ -76,8 +76,9 @@ def test_the_script_prints_the_rows_it_measured(table):
     assert float(cells[4]) == pytest.approx(1e3 * r.yield_c, abs=0.005)
     assert float(cells[5]) == pytest.approx(1e3 * r.yield_x, abs=0.005)
     assert float(cells[6]) == pytest.approx(1e3 * r.end_push, abs=0.005)
-    assert cells[10] == "met"
-    assert float(cells[11]) == pytest.approx(1e3 * m.max_error, abs=0.005)
+    assert int(cells[10]) == r.overspeed
+    assert cells[11] == "met"
+    assert float(cells[12]) == pytest.approx(1e3 * m.max_error, abs=0.005)
     assert re.fullmatch(r"[0-9.]+ \((torque|sampling|max_bandwidth)\)", cells[3])
     assert float(cells[9].rstrip(" %")) == pytest.approx(100 * r.saturation, abs=0.05)
     assert np.isfinite(m.final_error)
