@@ -380,7 +380,8 @@ def test_campaign_records_and_metrics_carry_events_and_statuses(tmp_path):
     assert n_tpid >= 1 and summary.complete
     assert summary.sensor_fault == n_tpid and f"{n_tpid} sensor faults" in summary.line()
     for rec in records:
-        assert set(rec["events"]) == EVENT_KEYS
+        # TAC's trials also count the steps with M + D̄ not positive definite
+        assert set(rec["events"]) == EVENT_KEYS | ({"md_indefinite_steps"} if rec["controller"] == "tac" else set())
         if rec["controller"] == "tpid":
             assert rec["status"] == "sensor_fault" and rec["events"]["sensor_events"] == 4
             assert rec["reason"].startswith("F/T channel fx (w[0]) implausible")
