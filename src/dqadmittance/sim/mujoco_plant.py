@@ -24,10 +24,12 @@ Torque is held over ``Ts`` (zero-order hold) and the physics is sub-stepped at `
 Measured wrench. MuJoCo's ``force``/``torque`` sensors give the wrench that the parent (the
 flange) applies to the child subtree (tool + payload), in the site frame, the torque about the
 site (checked: a static subtree reads +m g upwards). The wrench the *environment* applies to the
-effector is then, with the tool's own weight removed by its known model (static, as a real F/T
-gravity compensation does):
+effector is then, with the tool's own weight removed by the tool model of
+``TestbedConfig.tool_compensation`` (static, as a real F/T gravity compensation does; ``lwr4`` /
+``panda``: the mass, CoM and sensor offsets *identified* by :mod:`.ft_calibration`, the offsets
+``b̂`` subtracted; ``"exact"``: the plate's true model, no offset removed):
 
-    ς = −[f_s; τ_s] − [R_sᵀ m_tool g;  c_tool × R_sᵀ m_tool g]
+    ς = −[f_s; τ_s] − [R_sᵀ m̂ g;  ĉ × R_sᵀ m̂ g] − b̂
 
 so a payload of mass m at rest reads ``f = R_sᵀ m g`` (−4.3 N along the world vertical for
 0.44 kg) and ``m = c × f`` about the sensor origin. Noise and bias are added on top.
@@ -209,9 +211,13 @@ class MujocoPlant(Plant):
         ta = m.sensor_adr[m.sensor("ft_torque").id]
         self._fa, self._ta = int(fa), int(ta)
         self._g = m.opt.gravity.copy()
-        self._tool_weight = cfg.tool_mass * self._g
-        self._tool_com = np.array([0.0, 0.0, 0.5 * cfg.tool_height])
-        self._bias = np.asarray(cfg.ft_bias, dtype=float)
+        # the tool model the reading is compensated with (cfg.tool_compensation: exact, none or
+        # identified); an identified sensor offset is removed from the sensor's bias
+        tool = cfg.tool_model()
+        self.tool_model = tool
+        self._tool_weight = tool.mass * self._g
+        self._tool_com = np.array(tool.com)
+        self._bias = np.asarray(cfg.ft_bias, dtype=float) - np.array(tool.force_offset + tool.torque_offset)
         self._ft_std = np.array([cfg.ft_force_noise] * 3 + [cfg.ft_torque_noise] * 3)
         self._noisy_ft = bool(np.any(self._ft_std > 0))
         fc = cfg.ft_filter_hz

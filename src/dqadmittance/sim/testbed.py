@@ -45,7 +45,12 @@ and ``panda-ideal`` for the Franka Emika Panda (see *Panda presets* further down
       10 Hz TAC still diverges at ~6 s; at 5 Hz all three run a 12 s trial).
     * **Tool plate** — a 0.1 kg aluminium disc (r = 4 cm, h = 1 cm) at the flange, part of the
       plant; the controller's model does not include it (its integral term absorbs the 1 N
-      weight), the F/T reading removes its weight with its exact known model.
+      weight). The F/T reading removes its weight and the sensor's offsets with the model
+      *identified* by ``dqadmittance calibrate`` on this testbed (:mod:`.ft_calibration`; shipped
+      ``sim/calibration/lwr4_tool.toml``: 0.09984 kg, CoM 5.002 mm, offsets within 0.001 N and
+      5e-5 N m of ``ft_bias``), not its true one: the residual is the identification's error.
+      ``tool_compensation = "exact"`` (the ideal presets' option) removes the true weight and
+      leaves ``ft_bias`` in, as before the calibration.
 
     * **Integrator** — ``implicitfast`` at 1 ms (MuJoCo's recommended integrator for damped,
       frictional joints; one dynamics evaluation per sub-step instead of RK4's four: measured
@@ -169,6 +174,41 @@ def _positive_six(value: Any, name: str, what: str) -> tuple[float, ...]:
     return tuple(float(v) for v in arr)
 
 
+#: the largest lateral (flange x-y) centre of mass an identified tool model may have [m]: the
+#: sensor model (C++ ``SensorParams``) carries the tool's CoM on the flange z axis, so the lateral
+#: part is not applied; below 1 mm (the issue's accuracy) its torque is < 1e-3 N m per kg
+LATERAL_COM_LIMIT = 1e-3
+
+
+def _tool_compensation(value: Any) -> Any:
+    """``"exact"``, ``"none"``, or an identified tool model as 10 numbers (mass, com x3, force
+    offset x3, torque offset x3): from a ``ToolModel``, 10 numbers, or a calibration file (a path
+    ending in ``.toml``, read now: the configuration holds the values)."""
+    from pathlib import Path
+
+    from .ft_calibration import ToolModel, read_tool_file
+
+    if isinstance(value, str) and value in ("exact", "none"):
+        return value
+    if isinstance(value, Path) or (isinstance(value, str) and value.lower().endswith(".toml")):
+        tool = read_tool_file(value)
+    elif isinstance(value, ToolModel):
+        tool = value
+    elif isinstance(value, str):
+        raise InvalidInputError(
+            f"tool_compensation must be 'exact', 'none', a calibration file (.toml) or 10 numbers, got {value!r}"
+        )
+    else:
+        tool = ToolModel.from_tuple(value)
+    lateral = float(np.hypot(tool.com[0], tool.com[1]))
+    if lateral > LATERAL_COM_LIMIT:
+        raise InvalidInputError(
+            f"tool_compensation: the tool's centre of mass is {1e3 * lateral:.3g} mm off the flange z axis; the "
+            f"testbed's sensor model applies at most {1e3 * LATERAL_COM_LIMIT:g} mm (it carries the CoM on that axis)"
+        )
+    return tool.as_tuple()
+
+
 def check_robot_name(name: Any) -> str:
     """``name`` if it is a known robot (``dqadmittance.robots.ROBOTS``), else :class:`UnknownNameError`."""
     from ..robots import ROBOTS
@@ -219,6 +259,12 @@ class TestbedConfig:
             positive numbers), or ``"auto"``: derived from ``ft_range`` and ``ft_filter_hz``.
         speed_reflex: stop the trial (``"safety_stop"``) when a joint exceeds its speed limit
             (default False). Booleans; 1/0 are accepted.
+        tool_compensation: the tool model removed from the F/T reading: ``"exact"`` (the plate's
+            true mass and CoM, the sensor's offset left in: the ideal presets' option), ``"none"``
+            (the raw sensor: what :mod:`.ft_calibration` reads), or an identified model — a
+            calibration file (``.toml``, read when the config is made) or 10 numbers (mass, com,
+            force offset, torque offset; sensor frame, SI). ``lwr4``/``panda``: the shipped
+            calibration ``sim/calibration/lwr4_tool.toml``.
         robot: the robot this configuration is for (``"lwr4"``, ``"panda"``), or ``None``
             (default: any robot; its fractions apply to the robot's own table). A trial refuses a
             configuration made for another robot.
@@ -250,6 +296,7 @@ class TestbedConfig:
     ft_rate_limit: Any = "auto"
     speed_reflex: bool = False
     robot: Any = None
+    tool_compensation: Any = "exact"
 
     def __post_init__(self):
         put = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
@@ -310,6 +357,7 @@ class TestbedConfig:
                 raise InvalidInputError(f"ft_rate_limit must be 'auto' or 6 positive numbers [N/s, N m/s], got {self.ft_rate_limit!r}")
         else:
             put("ft_rate_limit", _positive_six(self.ft_rate_limit, "ft_rate_limit", "[N/s, N m/s] (or 'auto')"))
+        put("tool_compensation", _tool_compensation(self.tool_compensation))
 
     # -- derived --------------------------------------------------------------------------
     def plant_armature(self, rotor_inertia: np.ndarray) -> np.ndarray:
@@ -325,6 +373,18 @@ class TestbedConfig:
             return self.plant_armature(rotor_inertia)
         return np.broadcast_to(np.asarray(self.controller_armature, dtype=float), (N_JOINTS,)).copy()
 
+    def tool_model(self):
+        """The tool model the F/T reading is compensated with (:class:`~.ft_calibration.ToolModel`):
+        ``"exact"``: the plate's true mass and centre of mass, no offset removed; ``"none"``: nothing
+        removed (the raw sensor, as the calibration reads it); else the identified values."""
+        from .ft_calibration import ToolModel
+
+        if self.tool_compensation == "exact":
+            return ToolModel(self.tool_mass, (0.0, 0.0, 0.5 * self.tool_height))
+        if self.tool_compensation == "none":
+            return ToolModel(0.0)
+        return ToolModel.from_tuple(self.tool_compensation)
+
     def replace(self, **changes) -> "TestbedConfig":
         """A validated copy with ``changes``; unknown keys raise :class:`InvalidInputError`."""
         known = {f.name for f in dataclasses.fields(self)}
@@ -339,6 +399,12 @@ class TestbedConfig:
     def to_dict(self) -> dict:
         """JSON-able dict (round-trips through ``TestbedConfig(**d)``)."""
         return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+
+
+def _shipped_tool_file():
+    from .ft_calibration import SHIPPED_TOOL_FILE
+
+    return SHIPPED_TOOL_FILE
 
 
 _LWR4 = TestbedConfig(
@@ -357,6 +423,8 @@ _LWR4 = TestbedConfig(
     ft_filter_hz=5.0,
     tool_mass=0.1,
     integrator="implicitfast",
+    # the plate and the sensor's offsets as identified by `dqadmittance calibrate` on this testbed
+    tool_compensation=_shipped_tool_file(),
 )
 
 PRESETS: dict[str, TestbedConfig] = {
