@@ -139,7 +139,7 @@ def test_ft_sensor_reads_the_contact_force():
     through the sensor's 5 Hz first-order low-pass (scipy.signal.lfilter)."""
     from dqadmittance.sim.trial import TrialSpec, run_trial
 
-    tb = get_preset("lwr4").replace(ft_force_noise=0.0, ft_torque_noise=0.0, ft_bias=(0.0,) * 6, tool_mass=0.0)
+    tb = get_preset("lwr4").replace(ft_force_noise=0.0, ft_torque_noise=0.0, ft_bias=(0.0,) * 6, tool_mass=0.0, tool_compensation="exact")
     contact = dict(stiffness=1e4, damping=10.0, friction=0.5, impedance=0.01, approach=0.005, depth=0.2)
     surface, x_d, _ = surface_for(Q0, tb, contact)
     plant = _Recording(tb, surface=surface)

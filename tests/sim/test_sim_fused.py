@@ -207,7 +207,7 @@ def test_block_drawn_noise_same_seed_same_readings():
 def test_block_draws_equal_one_reading_at_a_time():
     """The readings' noise is the seeded stream drawn reading by reading (encoders first, then
     the F/T sensor), also across block boundaries and after a reset."""
-    cfg = get_preset("lwr4").replace(encoder_resolution=0.0, ft_filter_hz=0.0, ft_bias=(0.0,) * 6)
+    cfg = get_preset("lwr4").replace(encoder_resolution=0.0, ft_filter_hz=0.0, ft_bias=(0.0,) * 6, tool_compensation="exact")
     plant = MujocoPlant(cfg, seed=9)
     std = np.array([cfg.ft_force_noise] * 3 + [cfg.ft_torque_noise] * 3)
     for _ in range(2):  # the stream restarts at every reset

@@ -17,7 +17,7 @@ from dqadmittance.sim.testbed import TestbedConfig as Config
 
 Q0 = np.array([0.0, 0.5, np.pi / 2, -np.pi / 2, 0.0, 0.3, 0.0])
 QUIET = dict(encoder_noise=0.0, encoder_resolution=0.0, ft_force_noise=0.0, ft_torque_noise=0.0,
-             ft_bias=(0.0,) * 6, ft_filter_hz=0.0)
+             ft_bias=(0.0,) * 6, ft_filter_hz=0.0, tool_compensation="exact")
 
 
 def static_torque(plant: MujocoPlant) -> np.ndarray:
@@ -85,7 +85,7 @@ def test_tool_weight_is_removed_and_bias_noise_are_added():
     noisy.reset(Q0)
     noisy.apply(static_torque(noisy))
     samples = np.array([noisy.measure().wrench for _ in range(400)])
-    assert np.allclose(samples.mean(0), cfg.ft_bias, atol=4 * 0.06 / np.sqrt(400))
+    assert np.allclose(samples.mean(0), cfg.residual_ft_bias(), atol=4 * 0.06 / np.sqrt(400))
     assert samples[:, 0].std() == pytest.approx(0.06, rel=0.2)
 
 

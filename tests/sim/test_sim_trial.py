@@ -92,7 +92,7 @@ def test_same_seed_bit_identical_different_seed_different_noise(tmp_path):
 
 
 def test_payload_trial_reads_the_weight_then_nothing():
-    cfg = get_preset("lwr4").replace(ft_force_noise=0.0, ft_torque_noise=0.0, ft_bias=(0.0,) * 6)
+    cfg = get_preset("lwr4").replace(ft_force_noise=0.0, ft_torque_noise=0.0, ft_bias=(0.0,) * 6, tool_compensation="exact")
     spec = TrialSpec(controller="tac", duration=1.0, testbed=cfg, payload=Payload(0.44, 0.06, t_on=0.1, t_off=0.6))
     log = run_trial(spec)
     from dqrobotics import DQ, P, vec4

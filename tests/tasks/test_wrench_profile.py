@@ -178,7 +178,7 @@ def test_mujoco_sensor_reads_the_push(frame):
     cfg = get_preset("lwr4")
     log = run_trial(TrialSpec(controller="tac", duration=2.0, push=[push]), plant="mujoco")
     assert log.meta["status"] == "ok"
-    d = log.wrench_eff - _filtered(log.push_wrench, cfg.ft_filter_hz, 0.005) - np.array(cfg.ft_bias)
+    d = log.wrench_eff - _filtered(log.push_wrench, cfg.ft_filter_hz, 0.005) - cfg.residual_ft_bias()
     # mean over the push from 0.34 s after its start (the filter settled; noise std/sqrt(n) ≈ 0.004 N)
     assert np.abs(d[k_on + 68:, :3].mean(axis=0)).max() < 0.02, d[k_on + 68:].mean(axis=0)
     assert np.abs(d[k_on + 68:, 3:].mean(axis=0)).max() < 1e-3

@@ -311,7 +311,7 @@ HOLD_OMEGA, HOLD_ZETA = 20.0, 1.0
 
 def calibrate_testbed(
     config: Any = "lwr4", poses: Any = None, *, Ts: float = 0.005, settle: float = 1.0, average: float = 2.0,
-    seed: int = 0, robot: str | None = None,
+    seed: int = 0, robot: str | None = None, payload: Any = None,
 ) -> Calibration:
     """Calibrate the tool on the simulated arm: the testbed ``config`` with its raw sensor
     (``tool_compensation = "none"``), moved by a joint-space computed-torque hold (the plant's link
@@ -319,7 +319,9 @@ def calibrate_testbed(
     joint angles, or a pose-set file; default :data:`SHIPPED_POSES`), held ``settle`` s, checked at
     rest (no joint moves more than 1e-4 rad over the next ``average`` s), and its F/T readings
     averaged over those ``average`` s; ``R`` from the encoders through the MJCF's kinematics. The
-    pose set is checked (:func:`check_pose_set`) before the arm moves."""
+    pose set is checked (:func:`check_pose_set`) before the arm moves. ``payload``: a
+    :class:`~.testbed.Payload` held from the start, calibrated as part of the tool (the arm then
+    carries it: docs/CALIBRATION.md, "Payloads")."""
     import mujoco
 
     from .mujoco_plant import SENSOR_SITE, MujocoPlant
@@ -327,7 +329,9 @@ def calibrate_testbed(
 
     cfg = get_preset(config) if isinstance(config, str) else config
     cfg = cfg.replace(tool_compensation="none")
-    plant = MujocoPlant(cfg, Ts=Ts, seed=seed, robot=robot)
+    if payload is not None and (payload.t_on > 0 or payload.t_off is not None):
+        raise InvalidInputError("a payload calibrated as part of the tool must be held throughout (t_on = 0, t_off = None)")
+    plant = MujocoPlant(cfg, Ts=Ts, seed=seed, robot=robot, payload=payload)
     if poses is None:
         poses = SHIPPED_POSES
     Q = read_pose_file(poses, plant.n) if isinstance(poses, (str, Path)) else np.asarray(poses, dtype=float)
@@ -401,10 +405,16 @@ def _cmd_calibrate(args) -> int:
     if cfg.tool_mass == 0:
         raise InvalidInputError(f"preset {args.preset!r} has no tool (tool_mass = 0): nothing to calibrate")
     poses = args.poses or SHIPPED_POSES
-    cal = calibrate_testbed(cfg, poses, settle=args.settle, average=args.average, seed=args.seed)
+    payload = None
+    if args.payload is not None:
+        from .testbed import Payload
+
+        payload = Payload(mass=args.payload)
+    cal = calibrate_testbed(cfg, poses, settle=args.settle, average=args.average, seed=args.seed, payload=payload)
     ident = cal.identification
     write_tool_file(out, ident, source=f"dqadmittance calibrate --preset {args.preset} --poses {Path(poses).name} "
-                    f"--settle {args.settle:g} --average {args.average:g} --seed {args.seed}")
+                    f"--settle {args.settle:g} --average {args.average:g} --seed {args.seed}"
+                    + (f" --payload {args.payload:g}" if payload is not None else ""))
     print(f"identified on the {args.preset} testbed from {ident.poses} poses: {ident.report()}")
     print(f"written to {out}; use it with --set sim.testbed.tool_compensation={str(out)!r}")
     return 0
@@ -428,5 +438,7 @@ def register_calibrate(subparsers) -> None:
     p.add_argument("--settle", type=float, default=1.0, help="hold at each pose before averaging [s] (default 1)")
     p.add_argument("--average", type=float, default=2.0, help="averaging time at each pose [s] (default 2)")
     p.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
+    p.add_argument("--payload", type=float, metavar="KG",
+                   help="calibrate with a payload of this mass on the plate (a 6 cm cube, centred) as part of the tool")
     p.add_argument("--force", action="store_true", help="overwrite an existing --out file")
     p.set_defaults(func=_cmd_calibrate)

@@ -217,7 +217,7 @@ class MujocoPlant(Plant):
         self.tool_model = tool
         self._tool_weight = tool.mass * self._g
         self._tool_com = np.array(tool.com)
-        self._bias = np.asarray(cfg.ft_bias, dtype=float) - np.array(tool.force_offset + tool.torque_offset)
+        self._bias = cfg.residual_ft_bias()
         self._ft_std = np.array([cfg.ft_force_noise] * 3 + [cfg.ft_torque_noise] * 3)
         self._noisy_ft = bool(np.any(self._ft_std > 0))
         fc = cfg.ft_filter_hz

@@ -385,6 +385,12 @@ class TestbedConfig:
             return ToolModel(0.0)
         return ToolModel.from_tuple(self.tool_compensation)
 
+    def residual_ft_bias(self) -> np.ndarray:
+        """The bias left in the compensated F/T reading ``[f; m]`` (6,): ``ft_bias`` minus the
+        identified offsets of ``tool_compensation`` (``ft_bias`` itself for ``"exact"``/``"none"``)."""
+        tool = self.tool_model()
+        return np.asarray(self.ft_bias, dtype=float) - np.array(tool.force_offset + tool.torque_offset)
+
     def replace(self, **changes) -> "TestbedConfig":
         """A validated copy with ``changes``; unknown keys raise :class:`InvalidInputError`."""
         known = {f.name for f in dataclasses.fields(self)}
