@@ -404,3 +404,92 @@ def _check_si_push_urdf_sections(text: str) -> None:
     assert urdf.ft_filter_hz == 0 and not any(urdf.ft_bias) and urdf.ft_force_noise == 0  # its sensor reads the push exactly
     m = re.search(rf"URDF arm: status ok, 2500 steps of 1 ms; x_c has yielded {NUM} mm \(f/k = {NUM} mm\)", text)
     assert m and float(m.group(1)) == pytest.approx(static, abs=1e-3) and float(m.group(2)) == pytest.approx(static, abs=1e-3)
+
+
+def _urdf_link_masses(path: Path) -> list[float]:
+    """Per revolute joint of a URDF, the mass [kg] of its child link and of every link hung on it by
+    a fixed or prismatic joint (a gripper's fingers held fixed), read from the XML by hand."""
+    import xml.etree.ElementTree as ET
+
+    root = ET.parse(path).getroot()
+    mass = {link.get("name"): float(m.get("value")) if (m := link.find("inertial/mass")) is not None else 0.0
+            for link in root.findall("link")}
+    joints = [(j.get("type"), j.find("parent").get("link"), j.find("child").get("link")) for j in root.findall("joint")]
+
+    def rigid(link: str) -> float:
+        return mass[link] + sum(rigid(c) for kind, p, c in joints if p == link and kind in ("fixed", "prismatic"))
+
+    return [rigid(c) for kind, _, c in joints if kind == "revolute"]
+
+
+def test_your_arm_example_quick_prints_what_the_arm_and_its_logs_give(tmp_path):
+    """``examples/your_arm.py --quick`` on the FR3 with its hand: the dropped finger joints, the link
+    masses read from the URDF's XML, cond(M(q0)) from Pinocchio's own model with the fingers locked,
+    the gains that a trial's ``"auto"`` resolves to, the admittance's yield f/k of the SI stiffness,
+    and every push/move number recomputed from the saved logs (positions p = 2 D P* by hand)."""
+    import warnings
+
+    import pinocchio as pin
+
+    from dqadmittance.inner_gains import AUTO, resolve_auto
+    from dqadmittance.sim import robot_choice
+
+    urdf = ROOT / "tests" / "robots" / "data" / "fr3.urdf"
+    out = _run("your_arm.py", "--quick", "--out", str(tmp_path))
+    assert out.count("note: joints off the chain") == 1, out
+    assert "1. fr3: 7 joints from the base to 'fr3_hand_tcp'; dropped (held fixed): fr3_finger_joint1, fr3_finger_joint2\n" in out
+    masses = [float(v) for v in re.search(r"link masses \[kg\]: ([-+0-9. ]+) \(total", out).group(1).split()]
+    assert masses == pytest.approx(_urdf_link_masses(urdf), abs=6e-4)
+    assert len(masses) == 7 and masses[6] == pytest.approx(0.6271 + 0.6544 + 2 * 0.0291, abs=1e-3)  # link 7 + hand + fingers
+    q0 = np.array([float(v) for v in re.search(r"q0 \(hold pose\) \[rad\]: ([-+0-9. ]+)\n", out).group(1).split()])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        hold = np.array(robot_choice.hold_q0(str(urdf), "fr3_hand_tcp"))
+    assert q0 == pytest.approx(hold, abs=6e-4)
+    full = pin.buildModelFromUrdf(str(urdf))
+    reduced = pin.buildReducedModel(full, [full.getJointId(f"fr3_finger_joint{i}") for i in (1, 2)], pin.neutral(full))
+    M = pin.crba(reduced, reduced.createData(), hold)
+    M = np.triu(M) + np.triu(M, 1).T
+    m = re.search(rf"cond\(M\(q0\)\): link side {NUM}, controller's model \(armature 0.01 kg m\^2\) {NUM}\n", out)
+    assert m, out
+    assert float(m.group(1)) == pytest.approx(np.linalg.cond(M), rel=1e-3)
+    assert float(m.group(2)) == pytest.approx(np.linalg.cond(M + 0.01 * np.eye(7)), rel=1e-3)  # 10 % of 0.1 kg m^2
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the URDF's note on the dropped fingers
+        auto = resolve_auto({"K_Pq": AUTO, "K_Dq": AUTO, "K_Iq": AUTO}, controller="tac", robot=str(urdf),
+                            effector="fr3_hand_tcp", Ts=0.001, q0=tuple(hold), testbed="urdf")
+    K_P = [float(v) for v in re.search(r"K_Pq = ([-+0-9.e ]+)\n", out).group(1).split()]
+    assert K_P == pytest.approx(auto["K_Pq"], rel=1e-3)
+    assert re.search(r"checks: stable passed, sampling passed, torque passed, admittance (passed|FAILED)\n", out), out
+
+    push = TrialLog.load(tmp_path / "push.npz")
+    move = TrialLog.load(tmp_path / "move.npz")
+    for log in (push, move):
+        assert log.meta["status"] == "ok" and log.meta["controller"] == "tac" and len(log) == 2000
+        assert log.meta["spec"]["controller_options"]["K_Pq"] == pytest.approx(auto["K_Pq"], rel=1e-12)
+    m = re.search(rf"4\. push 10 N along x for 1 s \(ok\): x_c yields {NUM} mm \(f/k = 20.00 mm\), x yields {NUM} mm; "
+                  rf"\|x - x_c\| {NUM} mm at the push's end, {NUM} mm 0.5 s after; saturated {NUM} % -> (\S+)\n", out)
+    assert m, out
+    yc, yx, end, after, sat = (float(v) for v in m.groups()[:5])
+    assert Path(m.group(6)) == tmp_path / "push.npz"
+    assert yc == pytest.approx(1e3 * 10.0 / 500.0, rel=0.02)  # f/k of the SI stiffness, 1 s after the step
+    px, pc = 1e3 * _translation(push.x), 1e3 * _translation(push.x_c)
+    k0, k1 = 500, 1499  # the push: 0.5 s to 1.5 s at 1 ms
+    assert yc == pytest.approx((pc[k1 - 99:k1 + 1, 0] - pc[k0, 0]).mean(), abs=0.006)
+    assert yx == pytest.approx((px[k1 - 99:k1 + 1, 0] - px[k0, 0]).mean(), abs=0.006)
+    gap = np.linalg.norm(px - pc, axis=1)
+    assert (end, after) == pytest.approx((gap[k1], gap[-1]), abs=0.006)
+    tau_max = np.array([87.0] * 4 + [12.0] * 3)  # the FR3 URDF's <limit effort>
+    assert sat == pytest.approx(100 * (np.abs(push.tau_cmd) > tau_max).any(axis=1).mean(), abs=0.06)
+    m = re.search(rf"5\. min-jerk move of 0.3 rad per joint in 1 s \(ok\): \|p - p_d\| max {NUM} mm, {NUM} mm at the end; "
+                  rf"saturated {NUM} % -> (\S+)\n", out)
+    assert m, out
+    err = 1e3 * np.linalg.norm(_translation(move.x) - _translation(move.x_d), axis=1)
+    assert (float(m.group(1)), float(m.group(2))) == pytest.approx((err.max(), err[-1]), abs=0.006)
+    assert float(m.group(3)) == pytest.approx(100 * (np.abs(move.tau_cmd) > tau_max).any(axis=1).mean(), abs=0.06)
+    # the move's goal: every joint 0.3 rad from q0, away from its nearer limit (the URDF's <limit>)
+    lo = np.array([-2.9007, -1.8361, -2.9007, -3.077, -2.8763, 0.4398, -3.0508])
+    hi = np.array([2.9007, 1.8361, 2.9007, -0.1169, 2.8763, 4.6216, 3.0508])
+    goal = hold + np.where(hi - hold >= hold - lo, 0.3, -0.3)
+    assert move.meta["spec"]["trajectory"]["goal"]["q"] == pytest.approx(goal.tolist(), abs=1e-12)
