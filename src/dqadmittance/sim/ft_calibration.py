@@ -18,9 +18,12 @@ negated; see :mod:`.mujoco_plant`) is
 
 stacked over N poses and solved by ``numpy.linalg.lstsq``; ``c = (m c)/m``.
 
-Identifiability. The block's columns are identified only if the sensor-frame gravity
-directions are not all parallel and their differences span the space (at least 3 orientations
-with non-coplanar gravity differences). :func:`identify` refuses a pose set whose column-scaled
+Identifiability. The mass and force offset need two different sensor-frame gravity directions;
+the torque rows give ``(g_i − g_j) × (m c)``, blind to ``m c`` along ``g_i − g_j``, so the CoM
+needs at least three different directions (two differences that are not parallel: any three
+distinct points of the gravity sphere; e.g. a tilt about one axis to three angles). Repeating
+two directions leaves rank 9, turning about the vertical only (one direction) rank 6.
+:func:`identify` refuses a pose set whose column-scaled
 regressor (each column divided by its 2-norm, so units do not matter) has rank < 10
 (singular values below ``1e-10 σ_max``) or a condition number above :data:`COND_LIMIT` = 20:
 the parameters' error grows with the condition number times the reading noise, and the
@@ -170,9 +173,9 @@ def check_pose_set(g_s: Any) -> float:
     cond, rank = pose_set_condition(g)
     if rank < N_PARAMS:
         raise InvalidInputError(
-            f"the pose set cannot identify the tool: its regressor has rank {rank} < {N_PARAMS} (the gravity directions "
-            "in the sensor frame must not be parallel and their differences must span 3-D: add orientations that tilt "
-            "the flange about two different axes)"
+            f"the pose set cannot identify the tool: its regressor has rank {rank} < {N_PARAMS} (the gravity direction "
+            "in the sensor frame must take at least 3 different values: add orientations that tilt the flange "
+            "differently, not only turns about the vertical)"
         )
     if cond > COND_LIMIT:
         raise InvalidInputError(
