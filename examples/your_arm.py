@@ -12,7 +12,8 @@ The steps docs/YOUR_ARM.md walks through, on the Franka FR3 with its Franka Hand
    control period, and the design report's checks (sampling, torque, admittance bandwidth);
 4. a 10 N push along the base x axis against an SI admittance of 500 N/m (50 N m/rad; the
    paper's mass and damping): the effector's yield x against the admittance's x_c, and their
-   distance |x − x_c| at the end of the push [mm];
+   distance |x − x_c| at its largest (the push's start and release), at the end of the push and
+   after it [mm];
 5. a min-jerk move of every joint by 0.3 rad (away from its nearer limit): the largest and the
    final tracking error ‖p − p_d‖ [mm];
 6. the share of control periods with a joint torque clipped to its limit in each trial.
@@ -104,15 +105,15 @@ def positions(rows: np.ndarray) -> np.ndarray:
 # 4. a push
 push = WrenchProfile(kind="step", t=T0, f=tuple(FORCE), t_off=T0 + PUSH)
 log, path, saturated = trial("push", T0 + PUSH + FREE, push=(push,))
-k0, k1 = int(round(T0 / TS)), int(round((T0 + PUSH) / TS)) - 1  # the push's first and last period
-last = slice(k1 + 1 - int(round(0.1 / TS)), k1 + 1)  # its last 0.1 s
+k0, k1 = round(T0 / TS), round((T0 + PUSH) / TS) - 1  # the push's first and last period
+last = slice(k1 + 1 - round(0.1 / TS), k1 + 1)  # its last 0.1 s
 px, pc = positions(log.x), positions(log.x_c)
 u = FORCE / np.linalg.norm(FORCE)
 yield_x, yield_c = ((px[last] - px[k0]) @ u).mean(), ((pc[last] - pc[k0]) @ u).mean()
 gap = np.linalg.norm(px - pc, axis=1)
 print(f"4. push {FORCE[0]:g} N along x for {PUSH:g} s ({log.meta['status']}): x_c yields {1e3 * yield_c:.2f} mm "
       f"(f/k = {1e3 * FORCE[0] / STIFFNESS[0]:.2f} mm), x yields {1e3 * yield_x:.2f} mm; "
-      f"|x - x_c| {1e3 * gap[k1]:.2f} mm at the push's end, {1e3 * gap[-1]:.2f} mm {FREE:g} s after; "
+      f"|x - x_c| max {1e3 * gap.max():.2f} mm, {1e3 * gap[k1]:.2f} mm at the push's end, {1e3 * gap[-1]:.2f} mm {FREE:g} s after; "
       f"saturated {100 * saturated:.1f} % -> {path}")
 
 # 5. a min-jerk move

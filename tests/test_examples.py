@@ -469,17 +469,17 @@ def test_your_arm_example_quick_prints_what_the_arm_and_its_logs_give(tmp_path):
         assert log.meta["status"] == "ok" and log.meta["controller"] == "tac" and len(log) == 2000
         assert log.meta["spec"]["controller_options"]["K_Pq"] == pytest.approx(auto["K_Pq"], rel=1e-12)
     m = re.search(rf"4\. push 10 N along x for 1 s \(ok\): x_c yields {NUM} mm \(f/k = 20.00 mm\), x yields {NUM} mm; "
-                  rf"\|x - x_c\| {NUM} mm at the push's end, {NUM} mm 0.5 s after; saturated {NUM} % -> (\S+)\n", out)
+                  rf"\|x - x_c\| max {NUM} mm, {NUM} mm at the push's end, {NUM} mm 0.5 s after; saturated {NUM} % -> (\S+)\n", out)
     assert m, out
-    yc, yx, end, after, sat = (float(v) for v in m.groups()[:5])
-    assert Path(m.group(6)) == tmp_path / "push.npz"
+    yc, yx, top, end, after, sat = (float(v) for v in m.groups()[:6])
+    assert Path(m.group(7)) == tmp_path / "push.npz"
     assert yc == pytest.approx(1e3 * 10.0 / 500.0, rel=0.02)  # f/k of the SI stiffness, 1 s after the step
     px, pc = 1e3 * _translation(push.x), 1e3 * _translation(push.x_c)
     k0, k1 = 500, 1499  # the push: 0.5 s to 1.5 s at 1 ms
     assert yc == pytest.approx((pc[k1 - 99:k1 + 1, 0] - pc[k0, 0]).mean(), abs=0.006)
     assert yx == pytest.approx((px[k1 - 99:k1 + 1, 0] - px[k0, 0]).mean(), abs=0.006)
     gap = np.linalg.norm(px - pc, axis=1)
-    assert (end, after) == pytest.approx((gap[k1], gap[-1]), abs=0.006)
+    assert (top, end, after) == pytest.approx((gap.max(), gap[k1], gap[-1]), abs=0.006)
     tau_max = np.array([87.0] * 4 + [12.0] * 3)  # the FR3 URDF's <limit effort>
     assert sat == pytest.approx(100 * (np.abs(push.tau_cmd) > tau_max).any(axis=1).mean(), abs=0.06)
     m = re.search(rf"5\. min-jerk move of 0.3 rad per joint in 1 s \(ok\): \|p - p_d\| max {NUM} mm, {NUM} mm at the end; "
