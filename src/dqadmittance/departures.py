@@ -63,6 +63,22 @@ DEPARTURES: tuple[Departure, ...] = (
         ("sim.testbed.ft_filter_hz",),
     ),
     Departure(
+        "Tool weight and F/T offsets removed with an identified model",
+        "The testbed's sensor carries a 0.1 kg tool plate and has offsets (0.05, −0.03, 0.08 N; 1e-3, −1e-3, "
+        "5e-4 N m). Presets lwr4 and panda remove them with the model identified by `dqadmittance calibrate` "
+        "(least squares over the 8 static poses of the shipped set, dqadmittance.sim.ft_calibration: mass "
+        "0.09984 kg, CoM 5.002 mm on the flange axis, offsets within 0.001 N and 5e-5 N m), not with the true one; "
+        "the ideal presets remove the exact model and leave the offsets (tool_compensation = \"exact\"). The "
+        "report's value is the model used: \"exact\", or mass [kg], CoM (3) [m], force offset (3) [N], torque "
+        "offset (3) [N m].",
+        "The paper does not describe its tool or its F/T calibration; on a real arm the tool model is identified, "
+        "and its error rotates with the tool: each 0.1 N of it moves x_c by 4 f / K_d = 4 mm with the paper's gains "
+        "(measured 4.00 mm; docs/CALIBRATION.md).",
+        "tests/sim/test_ft_calibration.py::test_shipped_calibration_meets_the_issue_accuracy_and_is_what_calibrate_makes, "
+        "tests/sim/test_ft_calibration.py::test_a_wrong_calibration_drifts_the_arm_by_4f_over_Kd",
+        ("sim.testbed.tool_compensation", "sim.testbed.tool_mass"),
+    ),
+    Departure(
         "Friction kept behind the torque loop",
         "Preset lwr4 keeps 10 % of the identified motor-side friction (1.44 … 0.16 N m s/rad viscous, "
         "1.19 … 0.47 N m Coulomb), unknown to the controllers.",
