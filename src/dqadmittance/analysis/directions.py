@@ -18,12 +18,12 @@ COLUMNS = (
 
 
 def _cell(value, fmt, status, metric=""):
-    if metric == "hold_err_mm":
+    if metric == "hold_err_mm":  # the hold trial's own: shown whatever the step or push did
         return "—" if value is None or math.isnan(value) else fmt.format(value)
     if status != "ok":
         return status
     if value is None or (isinstance(value, float) and math.isnan(value)):
-        return "not settled"
+        return "not reached" if metric == "rise_s" else "not settled"
     return fmt.format(value)
 
 
@@ -68,6 +68,7 @@ def directions_figure(rows, path) -> None:
         axes[1, j].set_ylabel("push: |p - p_c| [mm]")
         axes[1, j].set_xlabel("t [s]")
         axes[0, j].legend(fontsize=7)
+        axes[1, j].legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -18,7 +18,7 @@ the MuJoCo testbed: a step of the desired pose of ``step`` m along the direction
 x_d (so the inner loop sees the step at once: the response of the inner loop, not of the
 admittance), and a step push of ``push`` N along the direction at ``push_time`` (the admittance
 yields, the inner loop follows x_c). Measured (:func:`step_metrics`, :func:`push_metrics`):
-rise time (10–90 %), overshoot, 2 % settling time, steady error |p − p_c| (last 0.5 s), the
+rise time (10–90 %), overshoot, 2 % settling time, steady error u·(p_c − p) (last 0.5 s), the
 peak deviation |p − p_c| under the push and ∫d (d = |x − x_c|, vec8 norm, times Ts). The
 response is measured net of a hold trial (same world, controller and seed, neither step nor
 push): the armature world's controller model is 10 % lighter than the plant, so the arm sags
@@ -163,7 +163,9 @@ def step_metrics(log, u, step=STEP, Ts=None, hold=None) -> dict:
     """Metrics of a step trial: y(t) = 1 − u·e/step with e = p_c − p (net of the hold trial's,
     :func:`_offset`), the fraction of the step done towards the compliant pose (y(0) = 0).
     Rise time 10–90 % [s], overshoot [% of the step], settling time to ±2 % [s] (NaN: not
-    settled within the trial), steady error |e| over the last 0.5 s [mm], ∫d of the trial
+    settled within the trial), steady error |u·e| over the last 0.5 s [mm] (along the
+    direction: the sag across it differs between the step and the hold trial where Coulomb
+    friction holds the arm, so |e| would mix it in), ∫d of the trial
     (vec8 norm × s, the campaign's metric, hold error included)."""
     t = np.asarray(log.t, float)
     Ts = float(t[1] - t[0]) if Ts is None else Ts
@@ -176,7 +178,7 @@ def step_metrics(log, u, step=STEP, Ts=None, hold=None) -> dict:
         "rise_s": rise,
         "overshoot_pct": float(max(0.0, y.max() - 1.0) * 100.0),
         "settle_s": settle,
-        "steady_err_mm": float(np.mean(np.linalg.norm(e[last], axis=1)) * 1e3),
+        "steady_err_mm": float(np.mean(np.abs(e[last] @ np.asarray(u, float))) * 1e3),
         "int_d": float(np.sum(log.d) * Ts),
         "y": y,
     }
