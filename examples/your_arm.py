@@ -94,7 +94,7 @@ def trial(name: str, duration: float, **task):
     spec = TrialSpec(robot=robot, controller=args.controller, controller_options=designed.options(), q0=q0.tolist(),
                      Ts=TS, testbed=TESTBED, duration=duration, stiffness=STIFFNESS, **task)
     log = run_trial(spec, on_divergence="return")
-    path = log.save(out / f"{name}.npz")
+    path = log.save(out / f"trial-{name}.npz")  # trial-*.npz: dqadmittance report reads the folder
     return log, path, log.meta["saturated_steps"] / len(log)
 
 

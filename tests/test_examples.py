@@ -463,8 +463,8 @@ def test_your_arm_example_quick_prints_what_the_arm_and_its_logs_give(tmp_path):
     assert K_P == pytest.approx(auto["K_Pq"], rel=1e-3)
     assert re.search(r"checks: stable passed, sampling passed, torque passed, admittance (passed|FAILED)\n", out), out
 
-    push = TrialLog.load(tmp_path / "push.npz")
-    move = TrialLog.load(tmp_path / "move.npz")
+    push = TrialLog.load(tmp_path / "trial-push.npz")
+    move = TrialLog.load(tmp_path / "trial-move.npz")
     for log in (push, move):
         assert log.meta["status"] == "ok" and log.meta["controller"] == "tac" and len(log) == 2000
         assert log.meta["spec"]["controller_options"]["K_Pq"] == pytest.approx(auto["K_Pq"], rel=1e-12)
@@ -472,7 +472,7 @@ def test_your_arm_example_quick_prints_what_the_arm_and_its_logs_give(tmp_path):
                   rf"\|x - x_c\| max {NUM} mm, {NUM} mm at the push's end, {NUM} mm 0.5 s after; saturated {NUM} % -> (\S+)\n", out)
     assert m, out
     yc, yx, top, end, after, sat = (float(v) for v in m.groups()[:6])
-    assert Path(m.group(7)) == tmp_path / "push.npz"
+    assert Path(m.group(7)) == tmp_path / "trial-push.npz"
     assert yc == pytest.approx(1e3 * 10.0 / 500.0, rel=0.02)  # f/k of the SI stiffness, 1 s after the step
     px, pc = 1e3 * _translation(push.x), 1e3 * _translation(push.x_c)
     k0, k1 = 500, 1499  # the push: 0.5 s to 1.5 s at 1 ms
