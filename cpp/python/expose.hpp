@@ -9,4 +9,5 @@ void expose_trial(nanobind::module_& m);
 void expose_control(nanobind::module_& m);
 void expose_testbed(nanobind::module_& m);
 void expose_model(nanobind::module_& m);
+void expose_observer(nanobind::module_& m);
 }  // namespace dqa::py

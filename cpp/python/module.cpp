@@ -12,4 +12,5 @@ NB_MODULE(_core, m) {
   dqa::py::expose_control(m);
   dqa::py::expose_testbed(m);
   dqa::py::expose_model(m);
+  dqa::py::expose_observer(m);
 }
