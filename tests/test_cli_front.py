@@ -157,7 +157,10 @@ def test_report_of_a_simulate_output(tmp_path, capsys):
 
 ROOT = Path(__file__).resolve().parents[1]
 # TPID with the paper's gains on the plant without rotor inertia diverges within a few steps (docs/DEPARTURES.md)
-DIVERGES = ["--set", "sim.testbed.rotor_inertia_fraction=0", "--set", "sim.testbed.controller_armature=0"]
+# no armature: TPID's paper gains are unstable; the diverging mode starts from the reading's bias
+# (with the calibrated sensor's ~1e-3 N residual, Coulomb friction holds the hold pose for 10 s)
+DIVERGES = ["--set", "sim.testbed.rotor_inertia_fraction=0", "--set", "sim.testbed.controller_armature=0",
+            "--set", "sim.testbed.tool_compensation=exact"]
 SMALL_CAMPAIGN = ["campaign", "--quick", "--trials-per-start", "1", "--duration", "1", "--set", 'campaign.controllers=["tpid"]',
                   "--jobs", "1", "--no-progress"]
 

@@ -121,7 +121,9 @@ def test_mujoco_trial_example_prints_what_its_logs_hold(tmp_path):
         # the payload's weight is what the sensor reads while it is on (well after the attach transient)
         t = log.t
         f = np.linalg.norm(log.wrench_eff[:, :3], axis=1)
-        assert np.median(f[(t > 0.5) & (t < 1.3)]) == pytest.approx(0.44 * G, rel=0.05)
+        # (TPID: 4.57 N, 6 % over, the payload's inertial force as the arm sinks; the calibrated
+        # sensor no longer leaves the 0.05 N x offset that cancelled 0.07 N of it)
+        assert np.median(f[(t > 0.5) & (t < 1.3)]) == pytest.approx(0.44 * G, rel=0.07)
         assert np.median(f[t > 1.7]) < 0.1 * 0.44 * G  # taken off at 1.4 s
 
 
