@@ -259,6 +259,12 @@ class TestbedConfig:
             positive numbers), or ``"auto"``: derived from ``ft_range`` and ``ft_filter_hz``.
         speed_reflex: stop the trial (``"safety_stop"``) when a joint exceeds its speed limit
             (default False). Booleans; 1/0 are accepted.
+        limit_saturation_share, limit_joint_limit_steps, limit_overspeed_steps: the stated limits
+            a finished trial is judged against (:mod:`.outcome`; they change no simulated value):
+            the largest share of control periods with a joint torque clipped to τ_max (default
+            0.05), the most periods with a joint within the limit margin of its range (default 0)
+            and beyond its speed limit (default 0). A trial that exceeds one is
+            ``outcome = "limits_violated"`` beside its status.
         tool_compensation: the tool model removed from the F/T reading: ``"exact"`` (the plate's
             true mass and CoM, the sensor's offset left in: the ideal presets' option), ``"none"``
             (the raw sensor: what :mod:`.ft_calibration` reads), or an identified model — a
@@ -295,6 +301,9 @@ class TestbedConfig:
     ft_range: tuple = (145.0, 145.0, 290.0, 5.0, 5.0, 5.0)
     ft_rate_limit: Any = "auto"
     speed_reflex: bool = False
+    limit_saturation_share: float = 0.05
+    limit_joint_limit_steps: int = 0
+    limit_overspeed_steps: int = 0
     robot: Any = None
     tool_compensation: Any = "exact"
 
@@ -358,6 +367,15 @@ class TestbedConfig:
         else:
             put("ft_rate_limit", _positive_six(self.ft_rate_limit, "ft_rate_limit", "[N/s, N m/s] (or 'auto')"))
         put("tool_compensation", _tool_compensation(self.tool_compensation))
+        share = _nonneg(self.limit_saturation_share, "limit_saturation_share")
+        if share > 1:
+            raise InvalidInputError(f"limit_saturation_share must be a share in [0, 1], got {self.limit_saturation_share!r}")
+        put("limit_saturation_share", share)
+        for key in ("limit_joint_limit_steps", "limit_overspeed_steps"):
+            v = getattr(self, key)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer, float)) or not float(v).is_integer() or v < 0:
+                raise InvalidInputError(f"{key} must be a whole number of control periods >= 0, got {v!r}")
+            put(key, int(v))
 
     # -- derived --------------------------------------------------------------------------
     def plant_armature(self, rotor_inertia: np.ndarray) -> np.ndarray:

@@ -34,6 +34,9 @@ hold-last-good limit — a sensor failure, not the controller's). ``meta["events
 readings) and, for TAC, ``md_indefinite_steps`` (logged steps where M + D̄ was not positive
 definite: ``diag_md_indefinite``); ``meta["sensor"]`` has the guard's bounds and its first held
 readings.
+``meta["outcome"]`` and ``meta["limits"]`` judge the trial against the testbed's stated limits
+(:mod:`.outcome`: ``"ok"``, ``"limits_violated"`` with each exceeded limit as ``"value > limit"``,
+or the status of a trial that stopped); the status itself is unchanged.
 """
 
 from __future__ import annotations
@@ -60,6 +63,7 @@ from ..validation import flag, integer, positive_number, real_array, show
 from ..errors import DivergenceError, InvalidInputError, NonFiniteError, SafetyStopError, SensorFaultError, UnknownNameError
 from .estimator import BackwardDifference
 from .plant import Plant
+from .outcome import judge as judge_outcome
 from .safety import _WHY as _GUARD_WHY
 from .safety import DEFAULT_SPEED_BOUND_FACTOR, Safety, SensorFault, SensorGuard, as_sensor_faults
 from . import robot_choice
@@ -1226,6 +1230,7 @@ def run_trial(
         "spec": spec.to_dict(),
         "versions": _versions(),
     }
+    meta.update(judge_outcome(meta, cfg))  # outcome / limits beside the status (.outcome)
     if bound_trajectory is not None:  # its poses resolved (start = x(0), joint-space poses through fkm)
         meta["trajectory"] = bound_trajectory.to_dict()
     log = TrialLog(arrays, meta)
