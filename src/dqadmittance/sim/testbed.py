@@ -33,8 +33,9 @@ and ``panda-ideal`` for the Franka Emika Panda (see *Panda presets* further down
     * **Encoders** — quantisation 1e-5 rad (assumed: motor-side encoder behind the 160:1
       harmonic drive; no public LWR4+ figure) plus white noise of 2e-6 rad std.
     * **F/T sensor** — white noise 0.06 N / 0.0015 N m std (about one count of an ATI Mini45,
-      1/16 N and 1/752 N m) and a small residual bias after taring
-      (0.05, −0.03, 0.08 N; 1e-3, −1e-3, 5e-4 N m).
+      1/16 N and 1/752 N m) and an offset (``ft_bias``: 0.05, −0.03, 0.08 N; 1e-3, −1e-3,
+      5e-4 N m), identified and removed with the tool by the calibration (below; left in the
+      reading with ``tool_compensation = "exact"``, as before the calibration).
     * **F/T low-pass** — 5 Hz first-order (F/T sensors filter in their DSP; ATI's Net F/T
       offers low-pass settings down to a few Hz). Needed: the sensor also measures the inertial
       forces of everything beyond it (tool, payload), and the admittance's ẍ_c responds to the
@@ -218,6 +219,11 @@ def check_robot_name(name: Any) -> str:
     return name
 
 
+#: the wrench inputs of a trial (TestbedConfig.wrench_source) and the observer's friction models
+WRENCH_SOURCES = ("ft", "observer")
+OBSERVER_FRICTION = ("none", "plant")
+
+
 @dataclass(frozen=True)
 class TestbedConfig:
     """The simulated testbed's imperfections (what the controller does not know). SI units.
@@ -238,7 +244,8 @@ class TestbedConfig:
         encoder_resolution: encoder quantisation step [rad] (0: none).
         encoder_noise: encoder white-noise standard deviation [rad], added before quantisation.
         ft_force_noise, ft_torque_noise: F/T white-noise std [N], [N m].
-        ft_bias: F/T bias ``[f; m]`` [N, N m] (sensor frame), 6 numbers.
+        ft_bias: F/T bias (the sensor's offset) ``[f; m]`` [N, N m] (sensor frame), 6 numbers;
+            an identified ``tool_compensation`` removes its estimate (``residual_ft_bias``).
         ft_filter_hz: cut-off of the F/T sensor's first-order low-pass [Hz] (0: none), applied
             to the reading once per control period (``a = exp(−2π f_c Ts)``).
         tool_mass: mass of the tool plate at the flange [kg] (0: no tool).
@@ -265,6 +272,21 @@ class TestbedConfig:
             0.05), the most periods with a joint within the limit margin of its range (default 0)
             and beyond its speed limit (default 0). A trial that exceeds one is
             ``outcome = "limits_violated"`` beside its status.
+        wrench_source: the wrench the admittance gets (issue 21): ``"ft"`` (default: the wrist
+            F/T sensor, as the paper's testbed) or ``"observer"`` (no F/T sensor: the
+            generalized-momentum observer's estimate from the measured joint torques,
+            :mod:`.momentum_observer`, docs/WRENCH.md; the trial log keeps the F/T reading as
+            ``wrench_ft`` and the estimate as ``wrench_observer``).
+        observer_gain: the observer's gain K_O, its bandwidth [1/s] (> 0, default 50).
+        observer_friction: the friction model the observer subtracts from the measured torques:
+            ``"none"`` (default) or ``"plant"`` (the testbed's own viscous and Coulomb values:
+            a perfectly identified friction; Coulomb as F_c tanh(q̇ / 0.01 rad/s)).
+        observer_bias_time: the observer's bias is taken at the first control period at or after
+            this time [s], with the arm at rest and no push yet; until then the admittance gets
+            no wrench (≥ 0; 0: no bias taken, the estimate used from the start).
+        joint_torque_noise: white-noise standard deviation of the measured joint torques [N m]
+            (≥ 0, default 0). The measured torque is the torque the drive applied over the last
+            period (the commanded torque after the motor's limit; docs/WRENCH.md says why).
         tool_compensation: the tool model removed from the F/T reading: ``"exact"`` (the plate's
             true mass and CoM, the sensor's offset left in: the ideal presets' option), ``"none"``
             (the raw sensor: what :mod:`.ft_calibration` reads), or an identified model — a
@@ -306,6 +328,11 @@ class TestbedConfig:
     limit_overspeed_steps: int = 0
     robot: Any = None
     tool_compensation: Any = "exact"
+    wrench_source: str = "ft"
+    observer_gain: float = 50.0
+    observer_friction: str = "none"
+    observer_bias_time: float = 0.0
+    joint_torque_noise: float = 0.0
 
     def __post_init__(self):
         put = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
@@ -367,6 +394,16 @@ class TestbedConfig:
         else:
             put("ft_rate_limit", _positive_six(self.ft_rate_limit, "ft_rate_limit", "[N/s, N m/s] (or 'auto')"))
         put("tool_compensation", _tool_compensation(self.tool_compensation))
+        if not isinstance(self.wrench_source, str) or self.wrench_source not in WRENCH_SOURCES:
+            raise InvalidInputError(f"wrench_source must be one of {WRENCH_SOURCES}, got {self.wrench_source!r}")
+        if not isinstance(self.observer_friction, str) or self.observer_friction not in OBSERVER_FRICTION:
+            raise InvalidInputError(f"observer_friction must be one of {OBSERVER_FRICTION}, got {self.observer_friction!r}")
+        gain = _nonneg(self.observer_gain, "observer_gain")
+        if gain == 0:
+            raise InvalidInputError(f"observer_gain must be > 0 [1/s], got {self.observer_gain!r}")
+        put("observer_gain", gain)
+        put("observer_bias_time", _nonneg(self.observer_bias_time, "observer_bias_time"))
+        put("joint_torque_noise", _nonneg(self.joint_torque_noise, "joint_torque_noise"))
         share = _nonneg(self.limit_saturation_share, "limit_saturation_share")
         if share > 1:
             raise InvalidInputError(f"limit_saturation_share must be a share in [0, 1], got {self.limit_saturation_share!r}")
