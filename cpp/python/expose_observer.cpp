@@ -22,7 +22,7 @@ void expose_observer(nb::module_& root) {
       .def(
           "__init__",
           [](Obs* self, int n, double Ts, double gain, const Eigen::VectorXd& fv, const Eigen::VectorXd& fc, double vc,
-             double eps, double lam, double rcond) {
+             double eps, double lam, double rcond, bool midpoint) {
             ObserverParams p;
             p.Ts = Ts;
             p.gain = gain;
@@ -32,6 +32,7 @@ void expose_observer(nb::module_& root) {
             p.dls_epsilon = eps;
             p.dls_lambda_max = lam;
             p.rcond = rcond;
+            p.midpoint = midpoint;
             try {
               new (self) Obs(n, p);
             } catch (const std::invalid_argument& e) {
@@ -39,7 +40,7 @@ void expose_observer(nb::module_& root) {
             }
           },
           nb::arg("n"), nb::arg("Ts"), nb::arg("gain"), nb::arg("friction_viscous"), nb::arg("friction_coulomb"),
-          nb::arg("friction_velocity"), nb::arg("dls_epsilon"), nb::arg("dls_lambda_max"), nb::arg("rcond") = 1e-10)
+          nb::arg("friction_velocity"), nb::arg("dls_epsilon"), nb::arg("dls_lambda_max"), nb::arg("rcond") = 1e-10, nb::arg("midpoint") = false)
       .def("reset", &Obs::reset)
       .def(
           "update",

@@ -20,7 +20,7 @@ bool finite_nonneg(const Eigen::VectorXd& v) {
 template <int N>
 MomentumObserver<N>::MomentumObserver(int n, const ObserverParams& p)
     : p_(p), fv_(n < 1 ? 1 : n), fc_(n < 1 ? 1 : n), p0_(n < 1 ? 1 : n), I_(n < 1 ? 1 : n), r_raw_(n < 1 ? 1 : n),
-      r_(n < 1 ? 1 : n), bias_(n < 1 ? 1 : n), beta_(n < 1 ? 1 : n), mom_(n < 1 ? 1 : n), JT_(n < 1 ? 1 : n, 6), svd_(n < 1 ? 1 : n, 6, kOptions) {
+      r_(n < 1 ? 1 : n), bias_(n < 1 ? 1 : n), beta_(n < 1 ? 1 : n), mom_(n < 1 ? 1 : n), tau_prev_(n < 1 ? 1 : n), JT_(n < 1 ? 1 : n, 6), svd_(n < 1 ? 1 : n, 6, kOptions) {
   if (n < 1 || (N != Eigen::Dynamic && n != N))
     throw std::invalid_argument("MomentumObserver: n = " + std::to_string(n) + " joints is not allowed here");
   if (!(p.Ts > 0.0) || !std::isfinite(p.Ts)) throw std::invalid_argument("MomentumObserver: Ts must be > 0 and finite");
@@ -51,6 +51,7 @@ void MomentumObserver<N>::reset() {
   p0_.setZero();
   I_.setZero();
   r_raw_.setZero();
+  tau_prev_.setZero();
   r_ = -bias_;
 }
 
@@ -69,6 +70,7 @@ Status MomentumObserver<N>::update(const Eigen::Ref<const VecN<N>>& dq, const Ei
   }
   if (!started_) {
     p0_ = mom_;
+    tau_prev_ = tau;
     I_.setZero();
     r_raw_.setZero();
     r_ = r_raw_ - bias_;
@@ -79,7 +81,7 @@ Status MomentumObserver<N>::update(const Eigen::Ref<const VecN<N>>& dq, const Ei
   for (int i = 0; i < n; ++i) {
     double ct = 0.0;  // (Cᵀ q̇)_i = Σ_j C(j, i) q̇_j
     for (int j = 0; j < n; ++j) ct += C(j, i) * dq[j];
-    double t = tau[i];
+    double t = p_.midpoint ? 0.5 * (tau[i] + tau_prev_[i]) : tau[i];
     if (friction_) t = t - (fv_[i] * dq[i] + fc_[i] * std::tanh(dq[i] * inv_vc));
     beta_[i] = t + ct - g[i] + r_raw_[i];
   }
@@ -87,6 +89,7 @@ Status MomentumObserver<N>::update(const Eigen::Ref<const VecN<N>>& dq, const Ei
     I_[i] = I_[i] + Ts * beta_[i];
     r_raw_[i] = kd_ * (mom_[i] - p0_[i] - I_[i]);
     r_[i] = r_raw_[i] - bias_[i];
+    tau_prev_[i] = tau[i];
   }
   return Status::Ok;
 }

@@ -30,6 +30,7 @@ static int run(int steps) {
   p.gain = 50.0;
   p.friction_viscous = Eigen::VectorXd::Constant(n, 0.1);
   p.friction_coulomb = Eigen::VectorXd::Constant(n, 0.2);
+  p.midpoint = true;
   MomentumObserver<N> obs(n, p);
   MatN<N> M(n, n), C(n, n);
   VecN<N> g(n), dq(n), tau(n);

@@ -40,10 +40,11 @@ def _trajectory(robot, steps, Ts, singular=False):
 
 @pytest.mark.parametrize("name", ["lwr4", "panda"])
 @pytest.mark.parametrize("singular", [False, True])
-def test_compiled_equals_numpy_along_a_trajectory(name, singular):
+@pytest.mark.parametrize("midpoint", [False, True])
+def test_compiled_equals_numpy_along_a_trajectory(name, singular, midpoint):
     robot = robot_model(name)
     Ts = 0.001
-    kw = dict(friction_viscous=np.linspace(0.1, 0.7, 7), friction_coulomb=0.3, friction_velocity=0.02)
+    kw = dict(friction_viscous=np.linspace(0.1, 0.7, 7), friction_coulomb=0.3, friction_velocity=0.02, midpoint=midpoint)
     a = MomentumObserver(7, Ts, 40.0, backend="compiled", **kw)
     b = MomentumObserver(7, Ts, 40.0, backend="numpy", **kw)
     assert a.discrete_gain == b.discrete_gain == pytest.approx((1.0 - np.exp(-40.0 * Ts)) / Ts, rel=1e-15)
@@ -67,7 +68,8 @@ def test_compiled_equals_numpy_along_a_trajectory(name, singular):
 
 
 def test_observer_law_written_out():
-    """Two samples of the law computed by hand: r₁ = K_d (M₁q̇₁ − M₀q̇₀ − Ts(τ − τ_f + C₁ᵀq̇₁ − g₁))."""
+    """Two samples of the law computed by hand: r₁ = K_d (M₁q̇₁ − M₀q̇₀ − Ts(τ̄ − τ_f + C₁ᵀq̇₁ − g₁)),
+    τ̄ = τ₁, or ½ (τ₁ + τ₀) with midpoint."""
     rng = np.random.default_rng(0)
     n, Ts, K = 3, 0.002, 25.0
     A = rng.normal(size=(n, n))
@@ -78,10 +80,16 @@ def test_observer_law_written_out():
     kd = (1.0 - np.exp(-K * Ts)) / Ts
     tf = fv * dq1 + fc * np.tanh(dq1 / vc)
     r1 = kd * (M1 @ dq1 - M0 @ dq0 - Ts * (tau - tf + C1.T @ dq1 - g1))
+    tau0 = rng.normal(size=n)
+    r1_mid = kd * (M1 @ dq1 - M0 @ dq0 - Ts * (0.5 * (tau + tau0) - tf + C1.T @ dq1 - g1))
     for backend in ("numpy", "compiled"):
         o = MomentumObserver(n, Ts, K, friction_viscous=fv, friction_coulomb=fc, friction_velocity=vc, backend=backend)
         assert np.all(o.update(dq0, tau, M0, C1, g1) == 0.0)
         np.testing.assert_allclose(o.update(dq1, tau, M1, C1, g1), r1, rtol=1e-13, atol=1e-13)
+        o = MomentumObserver(n, Ts, K, friction_viscous=fv, friction_coulomb=fc, friction_velocity=vc, midpoint=True,
+                             backend=backend)
+        o.update(dq0, tau0, M0, C1, g1)
+        np.testing.assert_allclose(o.update(dq1, tau, M1, C1, g1), r1_mid, rtol=1e-13, atol=1e-13)
 
 
 def test_wrench_is_the_least_squares_solution_and_damped_near_a_singularity():

@@ -8,12 +8,18 @@
 // As implemented, per control period Ts (k = 0 the first sample, the arm taken at rest or not):
 //   k = 0:  p₀ = M₀ q̇₀,  I₀ = 0,  r₀ = 0
 //   k ≥ 1:  τ_f = F_v ⊙ q̇_k + F_c ⊙ tanh(q̇_k / v_c)                 (friction model, 0 by default)
-//           I_k = I_{k−1} + Ts (τ_k − τ_f + C_kᵀ q̇_k − g_k + r_{k−1})
+//           I_k = I_{k−1} + Ts (τ̄_k − τ_f + C_kᵀ q̇_k − g_k + r_{k−1})
+//           τ̄_k = τ_k, or with `midpoint` ½ (τ_k + τ_{k−1})
 //           r_k = K_d (M_k q̇_k − p₀ − I_k),   K_d = (1 − e^{−K_O Ts}) / Ts
 // τ_k is the measured joint torque over the period that ends at sample k (on the testbed: the
 // torque applied since the previous sample). With the momentum balance p_k − p_{k−1} =
 // Ts (τ_k − τ_f + Cᵀq̇ − g + τ_ext) this gives r_k = r_{k−1} + (1 − e^{−K_O Ts})(τ_ext − r_{k−1}):
 // the continuous lag e^{−K_O t} sampled exactly (K_d → K_O as Ts → 0).
+// `midpoint`: for a q̇ that is the backward difference (q_k − q_{k−1})/Ts — the mean velocity of
+// the last period, the velocity at t_k − Ts/2 — p_k is the momentum at t_k − Ts/2, and the
+// balance between two such instants takes half of each of the last two periods' torques.
+// Without it, such a q̇ makes r respond to the acceleration (≈ −K_O (Ts/2) M q̈), which on the
+// testbed at 5 ms destabilises the admittance loop; with it the pairing error is O(Ts²).
 // A bias taken at rest (take_bias) is subtracted from the output only: r_out = r_k − r_bias.
 //
 // The wrench [f; m] on the effector (N, N m; the effector frame, m about its origin: the F/T
@@ -48,6 +54,7 @@ struct ObserverParams {
   double dls_epsilon = 0.05;     ///< ε of the wrench's damping (σ_min below it: damped) ≥ 0
   double dls_lambda_max = 0.05;  ///< λ_max of the wrench's damping ≥ 0
   double rcond = 1e-10;          ///< singular values below rcond σ₁ are dropped
+  bool midpoint = false;         ///< τ̄_k = ½ (τ_k + τ_{k−1}): q̇ is a backward difference
 };
 
 template <int N>
@@ -95,7 +102,7 @@ class MomentumObserver {
   ObserverParams p_;
   double kd_;
   bool started_ = false, friction_ = false;
-  VecN<N> fv_, fc_, p0_, I_, r_raw_, r_, bias_, beta_, mom_;
+  VecN<N> fv_, fc_, p0_, I_, r_raw_, r_, bias_, beta_, mom_, tau_prev_;
   SvdMat JT_;
   Eigen::JacobiSVD<SvdMat> svd_;
 };

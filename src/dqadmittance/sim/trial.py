@@ -1152,6 +1152,8 @@ def run_trial(
         bar = tqdm(total=T, unit="step", desc=f"{spec.controller} {plant_name}", mininterval=0.5, leave=False)
     loop = _FusedLoop if _FusedLoop.handles(controller, admittance) else _ObjectLoop
     refused = _CoreLoop.refusal(controller, admittance, the_plant, on_step, model)
+    if refused is None and cfg.wrench_source == "observer":
+        refused = "the momentum observer's wrench (sim.testbed.wrench_source = 'observer') is computed in the Python loop"
     if core and refused is not None:
         raise InvalidInputError(f"core=True, but the compiled core loop does not apply: {refused}; allowed: core=None or False")
     if core is not False and refused is None:
@@ -1172,6 +1174,25 @@ def run_trial(
             return guard_read(meas, k)
 
         runner.read = _read_and_log_push
+    observer = None
+    if cfg.wrench_source == "observer":  # the admittance gets the observer's estimate (issue 21)
+        from .momentum_observer import ObserverWrench
+
+        observer = ObserverWrench(model, the_plant, cfg, Ts, T, spec.velocity_filter_hz, spec.seed)
+        meas = observer.replace(meas, 0)
+        read_ft = runner.read
+
+        def _read_observer(meas, k):
+            return observer.replace(read_ft(meas, k), k)
+
+        runner.read = _read_observer
+        end_step_ft = runner._end_step
+
+        def _end_step_applied(k, tau, plant, bar):
+            observer.applied(tau)  # the drive's torque over the period that starts now
+            return end_step_ft(k, tau, plant, bar)
+
+        runner._end_step = _end_step_applied
     if on_step is not None:
         end_step = runner._end_step
 
@@ -1209,6 +1230,8 @@ def run_trial(
     arrays = {key: arrays[key] for key in LOG_FIELDS} | {k: v for k, v in arrays.items() if k.startswith("diag_")}
     if push_log is not None:
         arrays["push_wrench"] = push_log[:rows].copy()
+    if observer is not None:  # the F/T reading beside the estimate the admittance got (wrench_eff)
+        arrays.update(observer.arrays(rows))
     meta = {
         "controller": spec.controller,
         "seed": spec.seed,
