@@ -97,9 +97,9 @@ def test_a_campaign_without_faults_has_no_label_and_the_same_tables(clean):
     df = ResultsStore(out).metrics_frame()
     assert label_fault_injected(df, list(records.values())) is df  # nothing added
     analysis = T.campaign_analysis(df, n_boot=200)
-    # the failure table as it always was: no new column, no new row, no new table
+    # the failure table as it always was: no new column (but sim.outcome's label of every real trial), no new row, no new table
     ft = analysis.failures
-    assert list(ft.columns) == FAILURE_COLS
+    assert list(ft.columns) == [*FAILURE_COLS, "limits_violated", "limits"]
     assert ft[["controller", "trials", "ok", "diverged", "failures", "sensor_fault", "not_finished"]].values.tolist() == [
         ["tidfl", 6, 5, 1, 1, 0, 0], ["tpid", 6, 5, 1, 1, 0, 0], ["tac", 6, 5, 1, 1, 0, 0]]
     assert list(analysis.failure_tables()) == ["failures", "failure_tests", "excluded_pairs"]

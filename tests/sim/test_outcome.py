@@ -68,3 +68,34 @@ def test_a_joint_held_at_its_limit_is_a_limit_violation():
     steps = log.meta["events"]["joint_limit_steps"]
     assert steps > 0 and log.meta["outcome"] == ("limits_violated" if log.meta["status"] == "ok" else log.meta["status"])
     assert log.meta["limits"]["joint_limit_steps"] == f"{steps} > 0"
+
+
+def test_a_campaign_records_the_outcomes_and_counts_them_beside_the_failures(tmp_path):
+    """A real campaign (3 laws x 6 pairs, 1 s): every record carries its trial's outcome and
+    limits (those judge gives on the record's status, steps and events with the campaign's
+    testbed), the metrics frame has them, and the failure table counts the ok trials beyond a
+    limit beside the failures, which stay the diverged and safety-stopped trials."""
+    from dqadmittance.analysis.claims import failure_table
+    from dqadmittance.experiments.campaign import run_campaign
+    from dqadmittance.experiments.config import load_config
+    from dqadmittance.experiments.executors import SerialExecutor
+
+    cfg = load_config(overrides={"campaign.trials_per_start": 2, "campaign.duration": 1.0})
+    store, _ = run_campaign(cfg, tmp_path / "out", executor=SerialExecutor(), progress=False)
+    testbed = cfg.sim.testbed_config()
+    records = store.records()
+    assert len(records) == 18
+    for r in records:
+        meta = {"status": r["status"], "steps": r["steps"], "saturated_steps": r["events"]["saturated_steps"], "events": r["events"]}
+        assert {"outcome": r["outcome"], "limits": r["limits"]} == outcome.judge(meta, testbed), r["id"]
+    df = store.metrics_frame()
+    ft = failure_table(df).set_index("controller")
+    for c, row in ft.iterrows():
+        g = df[df["controller"] == c]
+        assert row["failures"] == g["status"].isin(("diverged", "safety_stop")).sum()
+        assert row["limits_violated"] == ((g["status"] == "ok") & (g["outcome"] == "limits_violated")).sum()
+    # a stricter stated limit labels more trials and changes no failure count
+    strict = testbed.replace(limit_saturation_share=0.0)
+    relabel = [outcome.judge({"status": r["status"], "steps": r["steps"], "saturated_steps": r["events"]["saturated_steps"],
+                              "events": r["events"]}, strict) for r in records]
+    assert sum(j["outcome"] == "limits_violated" for j in relabel) >= sum(r["outcome"] == "limits_violated" for r in records)

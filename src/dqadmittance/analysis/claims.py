@@ -324,6 +324,11 @@ def failure_table(df: pd.DataFrame, *, controllers: Sequence[str] | None = None,
 
     The pairs with an injected fault are left out (module docstring); where there are any, a
     last column ``fault_injected`` counts each controller's trials with injected faults.
+    Where the frame has an ``outcome`` column (:mod:`dqadmittance.sim.outcome`), ``limits_violated``
+    counts the controller's ``ok`` trials that exceeded a stated limit (torque-saturation share,
+    joint-limit or overspeed periods) and ``limits`` names the limits with their counts: a label
+    beside the failures, which it does not change (an ``ok`` trial beyond a limit is no failure
+    in the paper's counting; a real arm's reflex would have stopped it).
     """
     full = _frame(df)
     ctrls = _controllers(full, controllers)
@@ -360,6 +365,11 @@ def failure_table(df: pd.DataFrame, *, controllers: Sequence[str] | None = None,
         )
         if injected:
             rows[-1]["fault_injected"] = int(((full["controller"] == c) & full[FAULT_INJECTED]).sum())
+        if "outcome" in g.columns and g["outcome"].notna().any():  # sim.outcome: ok trials beyond a stated limit
+            over = g[(st == OK_STATUS) & (g["outcome"] == "limits_violated")]
+            rows[-1]["limits_violated"] = len(over)
+            names = [part.split(":")[0] for v in over.get("limits", pd.Series(dtype=str)).fillna("") for part in str(v).split("; ") if part]
+            rows[-1]["limits"] = "; ".join(f"{n} ×{names.count(n)}" for n in sorted(set(names)))
     return pd.DataFrame(rows)
 
 

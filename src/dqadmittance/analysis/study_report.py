@@ -246,6 +246,8 @@ def failure_counts(study) -> pd.DataFrame:
     out = pd.concat(rows, ignore_index=True) if rows else pd.DataFrame()
     if "fault_injected" in out.columns:  # a point without injected faults has none
         out["fault_injected"] = out["fault_injected"].fillna(0).astype(int)
+    if "limits_violated" in out.columns:  # a point of trials made before sim.outcome has none
+        out["limits"] = out["limits"].fillna("")
     return out
 
 

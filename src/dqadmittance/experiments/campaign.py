@@ -317,6 +317,8 @@ def execute_trial(job: _Job) -> dict[str, Any]:
         label = fault_label(scheduled_faults(req, meta))
         record = {**base, "status": status, "reason": reason, "metrics": metrics, "metrics_error": metrics_error, "wall_s": wall,
                   "steps": meta.get("steps"), "stop_step": meta.get("stop_step"), "events": meta.get("events"), **label}
+        if "outcome" in meta:  # what happened beside the status (sim.outcome): the stated limits kept or not
+            record["outcome"], record["limits"] = meta["outcome"], dict(meta.get("limits") or {})
         if derived:
             record["derived"] = derived
         if label and isinstance(getattr(log, "meta", None), dict):

@@ -858,6 +858,8 @@ class ResultsStore:
         wall_s, one column per metric (NaN where a trial has none) and one ``events_<name>``
         column per event count of the trial (``record["events"]``; NaN where a record has none);
         a ``fault_injected`` column (bool) only where some trial had faults injected by the bench.
+        ``outcome`` and ``limits`` (:mod:`dqadmittance.sim.outcome`: ``"ok"`` / ``"limits_violated"``
+        / the stop, and each exceeded limit as ``"name: value > limit"``) where the records have them.
         ``records`` default: :meth:`records` (damaged trials left out)."""
         import pandas as pd
 
@@ -879,6 +881,9 @@ class ResultsStore:
                 row[f"events_{k}"] = float("nan") if v is None else v
             if rec.get("fault_injected"):
                 row["fault_injected"] = True
+            if rec.get("outcome") is not None:  # sim.outcome's verdict; records made before it have none
+                row["outcome"] = rec["outcome"]
+                row["limits"] = "; ".join(f"{k}: {v}" for k, v in (rec.get("limits") or {}).items())
             rows.append(row)
         df = pd.DataFrame(rows)
         if "fault_injected" in df:  # only where the bench injected faults: other tables unchanged
