@@ -76,3 +76,17 @@ def test_the_default_is_the_ft_sensor_and_the_keys_are_checked():
                 dict(observer_friction="lugre"), dict(observer_bias_time=-0.1), dict(joint_torque_noise=-1.0)):
         with pytest.raises(InvalidInputError):
             testbed.TestbedConfig(**bad)
+
+
+def test_the_table_replays_a_trials_observer_exactly(igt):
+    """benchmarks/wrench_observer_table.py measures the observer on a logged trial's readings and
+    applied torques (the F/T in the loop): on an observer trial's own log, that replay gives the
+    estimate the trial's admittance got, bit for bit."""
+    spec_ = importlib.util.spec_from_file_location("wrench_observer_table", ROOT / "benchmarks" / "wrench_observer_table.py")
+    table = importlib.util.module_from_spec(spec_)
+    sys.modules[spec_.name] = table
+    spec_.loader.exec_module(table)
+    _, log, _ = _yield(igt, "lwr4", "tac", "observer")
+    spec = run_trial.__globals__["TrialSpec"].from_dict(log.meta["spec"])
+    w = table.replay(spec, log, "none", 0.3)
+    np.testing.assert_array_equal(w, log["wrench_observer"])
