@@ -84,5 +84,5 @@ def ablation_bullet(ablation: str | Path, directions: str | Path, *, width: int 
     text = (f"- **Does TAC's D̄ help?** (TAC vs TAC with D̄ ≡ 0: the ablation study, {len(pts)} points × "
             f"{int(pts['pairs'].iloc[0])} pairs, and steps and pushes along the arm's lowest- and highest-inertia "
             f"directions; `docs/ABLATION.md`, generated from `docs/studies/ablation/` and `docs/studies/directions/`) "
-            f"D̄ improves: {claims}, TAC/no-D̄ on the complete pairs. Direction-wise, TAC/no-D̄: {dirs}.")
+            f"'D̄ improves' (TAC/no-D̄, on the complete pairs): {claims}. Direction-wise (single trials), TAC/no-D̄: {dirs}.")
     return textwrap.fill(text, width=width, subsequent_indent="  ", break_long_words=False, break_on_hyphens=False)
