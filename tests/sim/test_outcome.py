@@ -99,3 +99,30 @@ def test_a_campaign_records_the_outcomes_and_counts_them_beside_the_failures(tmp
     relabel = [outcome.judge({"status": r["status"], "steps": r["steps"], "saturated_steps": r["events"]["saturated_steps"],
                               "events": r["events"]}, strict) for r in records]
     assert sum(j["outcome"] == "limits_violated" for j in relabel) >= sum(r["outcome"] == "limits_violated" for r in records)
+
+
+def test_a_contact_trial_adds_its_contact_limits():
+    """The contact experiment's trial (quick, one stiffness, TIDFL): its outcome adds
+    contact_bounces and contact_lost to the trial's limits, from the bounces and the touch that
+    analysis.contact.contact_metrics computes on its logged contact force; judge_contact's texts."""
+    from dqadmittance.analysis.contact import contact_metrics
+    from dqadmittance.experiments.config import load_config
+    from dqadmittance.experiments.contact import contact_requests, contact_trial
+
+    cfg = load_config(quick=True, overrides={"contact.stiffnesses": [1000.0], "contact.duration": 1.5, "contact.controllers": ["tidfl"]})
+    (req,) = contact_requests(cfg)
+    log = contact_trial(req)
+    c = log.meta["contact"]
+    m = contact_metrics(log.t, np.asarray(log["contact_force"]), band=c["settle_band"], steady_window=c["steady_window"],
+                        threshold=c["contact_threshold"])
+    testbed = cfg.sim.testbed_config()
+    base = outcome.judge(log.meta, testbed)
+    expected = outcome.judge_contact(base, m, testbed, log.meta["status"])
+    assert {"outcome": log.meta["outcome"], "limits": log.meta["limits"]} == expected
+    assert m["reached_contact"] == 1.0 and ("contact_bounces" in log.meta["limits"]) == (m["bounces"] > 0)
+    ok = {"outcome": "ok", "limits": {}}
+    assert outcome.judge_contact(ok, {"reached_contact": 1.0, "bounces": 2.0, "lost_contact_at_end": 1.0}, testbed) == {
+        "outcome": "limits_violated", "limits": {"contact_bounces": "2 > 0", "contact_lost": "lost at the end"}}
+    assert outcome.judge_contact(ok, {"reached_contact": 0.0}, testbed)["limits"] == {"contact_lost": "never reached"}
+    assert outcome.judge_contact(ok, {"reached_contact": 1.0, "bounces": 2.0}, testbed.replace(limit_contact_bounces=2)) == ok
+    assert outcome.judge_contact(ok, {"reached_contact": 1.0, "bounces": 3.0}, testbed, "diverged")["outcome"] == "diverged"

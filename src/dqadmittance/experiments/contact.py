@@ -35,7 +35,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from ..errors import ConfigError, DivergenceError
+from ..errors import ConfigError, DivergenceError, InvalidInputError
 from .campaign import RunSummary, run_trials
 from .config import ExperimentConfig, check_no_task
 from .executors import Executor
@@ -177,6 +177,17 @@ def contact_trial(request: ContactRequest, progress: bool = False) -> Any:
             "K_trans": translational_stiffness(K_d),
             "predicted_force": predicted_force(K_d, surface.stiffness, request.contact["depth"]),
         }
+        if "outcome" in meta and n:  # the contact's own limits beside the trial's (sim.outcome)
+            from ..analysis.contact import contact_metrics
+            from ..sim.outcome import judge_contact
+
+            try:
+                m = contact_metrics(log.t, arrays["contact_force"], band=request.contact["settle_band"],
+                                    steady_window=request.contact["steady_window"], threshold=request.contact["contact_threshold"])
+            except InvalidInputError:  # a diverged log's non-finite samples: the stop is the outcome
+                m = None
+            if m is not None:
+                meta.update(judge_contact(meta, m, spec.testbed_config, meta.get("status", "ok")))
         return TrialLog(arrays, meta)
 
     try:

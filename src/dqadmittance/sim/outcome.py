@@ -16,7 +16,9 @@ make, off by default). This module turns those counts into a verdict:
   against ``TestbedConfig.limit_saturation_share``, default 0.05), ``joint_limit_steps`` (periods
   with a joint within the limit margin of its range, ``limit_joint_limit_steps``, default 0) and
   ``overspeed_steps`` (periods with a joint beyond its speed limit, ``limit_overspeed_steps``,
-  default 0); empty when every limit was kept.
+  default 0); empty when every limit was kept. A contact trial (the contact experiment) adds
+  ``contact_bounces`` (contact-off intervals after the first touch, ``limit_contact_bounces``,
+  default 0) and ``contact_lost`` (never reached, or off the surface at the end).
 * ``outcome``: ``"ok"`` (ran to its end, every limit kept), ``"limits_violated"`` (ran to its
   end, some limit exceeded), or the status of a trial that stopped (``"diverged"``, ...: the
   stop says what happened; its ``limits`` are judged on the steps it ran).
@@ -65,4 +67,22 @@ def judge(meta: dict, cfg: Any) -> dict[str, Any]:
     return {"outcome": outcome, "limits": limits}
 
 
-__all__ = ["LIMITS", "OUTCOMES", "judge"]
+def judge_contact(verdict: dict, contact: dict, cfg: Any, status: str = "ok") -> dict[str, Any]:
+    """``verdict`` (of :func:`judge`) with a contact trial's limits added: ``contact_bounces``
+    (contact-off intervals after the first touch, :func:`dqadmittance.analysis.contact.contact_metrics`'
+    ``bounces``, against ``TestbedConfig.limit_contact_bounces``, default 0) and ``contact_lost``
+    (no touch at all, or off the surface at the trial's end: ``"lost at the end"`` / ``"never
+    reached"``; no tolerance)."""
+    limits = dict(verdict.get("limits") or {})
+    bounces = int(contact.get("bounces", 0))
+    if bounces > cfg.limit_contact_bounces:
+        limits["contact_bounces"] = f"{bounces} > {cfg.limit_contact_bounces}"
+    if not contact.get("reached_contact", 0.0):
+        limits["contact_lost"] = "never reached"
+    elif contact.get("lost_contact_at_end", 0.0):
+        limits["contact_lost"] = "lost at the end"
+    outcome = status if status != "ok" else ("limits_violated" if limits else "ok")
+    return {"outcome": outcome, "limits": limits}
+
+
+__all__ = ["LIMITS", "OUTCOMES", "judge", "judge_contact"]

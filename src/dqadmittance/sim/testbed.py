@@ -272,6 +272,9 @@ class TestbedConfig:
             0.05), the most periods with a joint within the limit margin of its range (default 0)
             and beyond its speed limit (default 0). A trial that exceeds one is
             ``outcome = "limits_violated"`` beside its status.
+        limit_contact_bounces: the most contact-off intervals after the first touch a contact
+            trial may have (default 0; a trial that never touches, or is off the surface at its
+            end, has lost contact whatever this is).
         wrench_source: the wrench the admittance gets (issue 21): ``"ft"`` (default: the wrist
             F/T sensor, as the paper's testbed) or ``"observer"`` (no F/T sensor: the
             generalized-momentum observer's estimate from the measured joint torques,
@@ -326,6 +329,7 @@ class TestbedConfig:
     limit_saturation_share: float = 0.05
     limit_joint_limit_steps: int = 0
     limit_overspeed_steps: int = 0
+    limit_contact_bounces: int = 0
     robot: Any = None
     tool_compensation: Any = "exact"
     wrench_source: str = "ft"
@@ -408,7 +412,7 @@ class TestbedConfig:
         if share > 1:
             raise InvalidInputError(f"limit_saturation_share must be a share in [0, 1], got {self.limit_saturation_share!r}")
         put("limit_saturation_share", share)
-        for key in ("limit_joint_limit_steps", "limit_overspeed_steps"):
+        for key in ("limit_joint_limit_steps", "limit_overspeed_steps", "limit_contact_bounces"):
             v = getattr(self, key)
             if isinstance(v, bool) or not isinstance(v, (int, np.integer, float)) or not float(v).is_integer() or v < 0:
                 raise InvalidInputError(f"{key} must be a whole number of control periods >= 0, got {v!r}")
