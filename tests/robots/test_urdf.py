@@ -168,7 +168,7 @@ def test_plant_runs_the_urdf_lwr4_like_the_builtin():
 def test_plant_on_a_non_dh_arm(arm6):
     """The testbed conventions hold on a URDF arm: the F/T site is the effector frame, the tool
     weight is removed at rest, the arm held by its gravity torque stays put."""
-    cfg = get_preset("lwr4").replace(ft_force_noise=0.0, ft_torque_noise=0.0, ft_bias=(0.0,) * 6, encoder_noise=0.0, encoder_resolution=0.0)
+    cfg = get_preset("lwr4").replace(ft_force_noise=0.0, ft_torque_noise=0.0, ft_bias=(0.0,) * 6, encoder_noise=0.0, encoder_resolution=0.0, tool_compensation="exact")
     plant = MujocoPlant(cfg, robot=arm6)
     q0 = np.array([0.3, -0.4, 0.8, 0.2, -0.5, 0.1])
     plant.reset(q0)
