@@ -110,7 +110,9 @@ real arm's FCI, physics step 1 ms). Values and reasons:
   joint torques and the model, ``O_F_ext_hat_K``, as wrong as the model and the friction are: the
   Coulomb-equivalent alone is 0.15–0.64 N m per joint, newtons at the flange — too coarse for an
   admittance on a 0.44 kg payload). ``panda`` models an external ATI Mini45 on the flange, the same
-  noise, bias, 5 Hz low-pass and range as ``lwr4``, with its 0.1 kg adapter/tool plate.
+  noise, bias, 5 Hz low-pass and range as ``lwr4``, with its 0.1 kg adapter/tool plate, compensated
+  with the same shipped calibration (the tool model and offsets belong to the sensor and plate,
+  not to the arm; ``dqadmittance calibrate --preset panda --poses FILE`` identifies them on the Panda).
 * **Encoders** — quantisation 1e-5 rad and 2e-6 rad noise (assumed, as ``lwr4``: Franka publishes
   no encoder resolution).
 * **Integrator** — ``implicitfast`` at 1 ms (``panda-ideal``: RK4, every imperfection off,
