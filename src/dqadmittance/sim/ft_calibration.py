@@ -310,17 +310,20 @@ class Calibration:
 
 #: joint-space hold of the calibration moves: natural frequency [rad/s] and damping ratio
 HOLD_OMEGA, HOLD_ZETA = 20.0, 1.0
+#: at rest: no joint reading spans more than this while averaging [rad]; the orientation is then
+#: known to ~1e-3 rad, 0.1 % of the tool's weight across the axes (below the averaged noise)
+REST_TOL = 1e-3
 
 
 def calibrate_testbed(
-    config: Any = "lwr4", poses: Any = None, *, Ts: float = 0.005, settle: float = 1.0, average: float = 2.0,
+    config: Any = "lwr4", poses: Any = None, *, Ts: float | None = None, settle: float = 1.0, average: float = 2.0,
     seed: int = 0, robot: str | None = None, payload: Any = None,
 ) -> Calibration:
     """Calibrate the tool on the simulated arm: the testbed ``config`` with its raw sensor
     (``tool_compensation = "none"``), moved by a joint-space computed-torque hold (the plant's link
     model, no tool; ω = 20 rad/s, ζ = 1) along a minimum-jerk path to each pose of ``poses`` ((N, 7)
     joint angles, or a pose-set file; default :data:`SHIPPED_POSES`), held ``settle`` s, checked at
-    rest (no joint moves more than 1e-4 rad over the next ``average`` s), and its F/T readings
+    rest (no joint reading spans more than :data:`REST_TOL` = 1e-3 rad over the next ``average`` s), and its F/T readings
     averaged over those ``average`` s; ``R`` from the encoders through the MJCF's kinematics. The
     pose set is checked (:func:`check_pose_set`) before the arm moves. ``payload``: a
     :class:`~.testbed.Payload` held from the start, calibrated as part of the tool (the arm then
@@ -332,6 +335,10 @@ def calibrate_testbed(
 
     cfg = get_preset(config) if isinstance(config, str) else config
     cfg = cfg.replace(tool_compensation="none")
+    if Ts is None:  # the robot's control period (LWR4+ 5 ms, Panda 1 ms)
+        from .robot_choice import default_Ts
+
+        Ts = default_Ts(robot if isinstance(robot, str) else (cfg.robot or "lwr4"))
     if payload is not None and (payload.t_on > 0 or payload.t_off is not None):
         raise InvalidInputError("a payload calibrated as part of the tool must be held throughout (t_on = 0, t_off = None)")
     plant = MujocoPlant(cfg, Ts=Ts, seed=seed, robot=robot, payload=payload)
@@ -382,7 +389,7 @@ def calibrate_testbed(
             if k >= n_move + n_settle:
                 acc.append((meas.q.copy(), meas.wrench.copy()))
         qs = np.array([a[0] for a in acc])
-        if np.max(np.ptp(qs, axis=0)) > 1e-4:
+        if np.max(np.ptp(qs, axis=0)) > REST_TOL:
             raise InvalidInputError(
                 f"the arm did not come to rest at pose {len(reached) + 1} (joints moved {np.max(np.ptp(qs, axis=0)):.3g} rad "
                 "while averaging): lengthen settle"
