@@ -214,3 +214,15 @@ def test_payload_is_an_external_wrench_unless_calibrated_as_part_of_the_tool():
         sink[name] = xc[-1, 2] - xc[0, 2]
     assert sink["external"] == pytest.approx(-4 * 0.44 * 9.81 / 100, rel=0.05)  # -17 cm (15 s: 99 % of the step)
     assert abs(sink["tool"]) < 1e-3
+
+
+def test_the_panda_testbed_identifies_the_same_plate_and_sensor():
+    """The shipped calibration belongs to the sensor and plate, which the panda preset shares: the
+    Panda (its 1 ms period) identifies the same model within the issue's bounds."""
+    ready = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]
+    poses = [ready, [*ready[:4], 1.2, 1.571, 0.785], [*ready[:4], -1.2, 1.571, -0.5], [*ready[:5], 2.8, 2.0],
+             [*ready[:5], 0.5, -1.5]]
+    tool = calibrate_testbed("panda", poses, settle=0.5, average=1.0).identification.tool
+    shipped = get_preset("panda").tool_model()
+    assert abs(tool.mass - shipped.mass) < 0.01 * 0.1 and np.linalg.norm(np.subtract(tool.com, shipped.com)) < 1e-3
+    assert np.abs(np.subtract(tool.force_offset, shipped.force_offset)).max() < 2 * 0.06
