@@ -48,7 +48,10 @@ def test_ft_spike_is_held_trial_ok_and_counted(controller):
     assert log.meta["events"]["sensor_events"] == 1
     (event,) = log.meta["sensor"]["first_events"]
     assert event["step"] == 100 and event["sensor"] == "ft" and event["channel"] == 2 and event["why"] == "out of range"
-    assert 999.0 < event["value"] < 1001.0  # the spike + the reading (the calibrated sensor: ~0 N, noise 0.06 N)
+    # the spike + the reading it was added to: the same trial without the fault reads that at
+    # step 100 (same seeds; identical up to the fault)
+    clean = _trial(controller)
+    assert event["value"] == pytest.approx(1000.0 + clean.wrench_eff[100, 2], rel=1e-12)
     assert log.wrench_eff[100, 2] == log.wrench_eff[99, 2]  # the last good value was used
     assert np.abs(log.wrench_eff).max() < 5.0
     assert _speed_ratio(log) < 0.1
