@@ -12,9 +12,9 @@ from scipy.spatial.transform import Rotation
 
 from dqadmittance.cli import main
 from dqadmittance.errors import ConfigError, InvalidInputError
+from dqadmittance.sim.calibrate import calibrate_testbed
 from dqadmittance.sim.ft_calibration import (
-    COND_LIMIT, SHIPPED_POSES, SHIPPED_TOOL_FILE, ToolModel, calibrate_testbed, check_pose_set, identify,
-    read_pose_file, read_tool_file,
+    COND_LIMIT, SHIPPED_POSES, SHIPPED_TOOL_FILE, ToolModel, check_pose_set, identify, read_pose_file, read_tool_file,
 )
 from dqadmittance.sim.mujoco_plant import MujocoPlant
 from dqadmittance.sim.testbed import Payload, get_preset

@@ -514,7 +514,7 @@ def register(subparsers) -> None:
     p.add_argument("--quiet", dest="no_progress", action="store_true", help=argparse.SUPPRESS)  # older name
     p.add_argument("--force", action="store_true", help="overwrite the log, snapshot and video of an earlier trial in --out")
     p.set_defaults(func=_cmd_simulate)
-    from .ft_calibration import register_calibrate
+    from .calibrate import register_calibrate
 
     register_calibrate(subparsers)
 
