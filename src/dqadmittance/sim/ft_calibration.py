@@ -242,17 +242,22 @@ def _quote(s: str) -> str:
     return json.dumps(str(s))
 
 
-def read_tool_file(path: str | Path) -> ToolModel:
-    """The ``[tool]`` table of a calibration file as a :class:`ToolModel` (errors name the file)."""
+def _read_toml(p: Path, what: str, missing_hint: str = "") -> dict[str, Any]:
+    """The parsed TOML file ``p``; a missing or unreadable one is an InvalidInputError naming it."""
     import tomllib
 
-    p = Path(path)
     try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
+        return tomllib.loads(p.read_text(encoding="utf-8"))
     except FileNotFoundError:
-        raise InvalidInputError(f"tool calibration file {str(p)!r} does not exist (write one with: dqadmittance calibrate --out FILE.toml)") from None
+        raise InvalidInputError(f"{what} {str(p)!r} does not exist{missing_hint}") from None
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as err:
-        raise InvalidInputError(f"tool calibration file {str(p)!r} cannot be read: {err}") from None
+        raise InvalidInputError(f"{what} {str(p)!r} cannot be read: {err}") from None
+
+
+def read_tool_file(path: str | Path) -> ToolModel:
+    """The ``[tool]`` table of a calibration file as a :class:`ToolModel` (errors name the file)."""
+    p = Path(path)
+    data = _read_toml(p, "tool calibration file", " (write one with: dqadmittance calibrate --out FILE.toml)")
     tool = data.get("tool")
     keys = {"mass", "com", "force_offset", "torque_offset"}
     if not isinstance(tool, dict) or set(tool) != keys:
@@ -269,24 +274,11 @@ SHIPPED_TOOL_FILE = Path(__file__).with_name("calibration") / "lwr4_tool.toml"
 #: the shipped pose set (LWR4+ joint angles)
 SHIPPED_POSES = Path(__file__).with_name("calibration") / "lwr4_poses.toml"
 
-__all__ = [
-    "COND_LIMIT", "Identification", "RANK_TOL", "SHIPPED_POSES", "SHIPPED_TOOL_FILE", "ToolModel", "check_pose_set",
-    "identify", "pose_set_condition", "read_tool_file", "regressor", "write_tool_file",
-]
 
-
-# -- the procedure on the simulated arm ---------------------------------------------------
 def read_pose_file(path: str | Path, n: int = 7) -> np.ndarray:
     """The ``poses`` (a list of joint-angle lists [rad]) of a pose-set TOML file, shape (N, n)."""
-    import tomllib
-
     p = Path(path)
-    try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InvalidInputError(f"pose set {str(p)!r} does not exist") from None
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as err:
-        raise InvalidInputError(f"pose set {str(p)!r} cannot be read: {err}") from None
+    data = _read_toml(p, "pose set")
     poses = data.get("poses")
     try:
         arr = np.asarray(poses, dtype=float)
@@ -295,3 +287,9 @@ def read_pose_file(path: str | Path, n: int = 7) -> np.ndarray:
     if arr.ndim != 2 or arr.shape[1] != n or len(arr) < 1 or not np.all(np.isfinite(arr)):
         raise InvalidInputError(f"pose set {str(p)!r} needs poses = a list of lists of {n} finite joint angles [rad]")
     return arr
+
+
+__all__ = [
+    "COND_LIMIT", "Identification", "RANK_TOL", "SHIPPED_POSES", "SHIPPED_TOOL_FILE", "ToolModel", "check_pose_set",
+    "identify", "pose_set_condition", "read_pose_file", "read_tool_file", "regressor", "write_tool_file",
+]
