@@ -18,6 +18,7 @@ from dqadmittance.sim.mujoco_plant import MujocoPlant
 from dqadmittance.sim.testbed import get_preset
 from dqadmittance.sim.trial import TrialSpec, run_trial
 from dqadmittance.tasks.wrench_profile import WrenchProfile
+from tests.robots.menagerie import fr3_arm
 
 DATA = Path(__file__).parent / "data"
 QS = ([0.0, 0.0, 0.0, -2.337, 0.0, 2.531, 0.0], [0.3, -0.4, 0.2, -2.0, 0.3, 1.8, 0.5], [-0.5, 0.6, -0.3, -1.2, -0.4, 2.6, -0.8])
@@ -30,25 +31,10 @@ def fr3():
         return from_urdf(DATA / "fr3.urdf", "fr3_hand_tcp")
 
 
-def _menagerie_arm() -> mujoco.MjModel:
-    """fr3.xml by hand: geoms, meshes, actuators, tendon, equality, keyframe and the fingers'
-    slide joints removed (the fingers' bodies stay, fixed), armature 0."""
-    spec = mujoco.MjSpec.from_string((DATA / "fr3.xml").read_text())
-    for items in (spec.geoms, spec.meshes, spec.actuators, spec.tendons, spec.equalities, spec.keys):
-        for item in list(items):
-            spec.delete(item)
-    for joint in list(spec.joints):
-        if joint.type == mujoco.mjtJoint.mjJNT_SLIDE:
-            spec.delete(joint)
-    model = spec.compile()
-    model.dof_armature[:] = 0.0
-    return model
-
-
 def test_the_plant_is_the_mjcfs_arm_with_the_testbeds_conventions(fr3):
     arm = with_mjcf_plant(fr3, DATA / "fr3.xml", body="hand", link="fr3_hand")
     model = mujoco.MjModel.from_xml_string(arm.mjcf())  # armature 0: the model's
-    ref = _menagerie_arm()
+    ref = fr3_arm()
     data, rdata = mujoco.MjData(model), mujoco.MjData(ref)
     assert [model.actuator(i).name for i in range(model.nu)] == [f"tau{i}" for i in range(1, 8)]
     np.testing.assert_array_equal(model.actuator_ctrlrange[:, 1], fr3.tau_max)

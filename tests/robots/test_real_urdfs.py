@@ -14,6 +14,7 @@ import pytest
 
 from dqadmittance.errors import URDFWarning
 from dqadmittance.robots import from_urdf
+from tests.robots.menagerie import fr3_arm
 
 DATA = Path(__file__).parent / "data"
 
@@ -79,29 +80,13 @@ def test_the_gripper_mass_stays_on_the_arm():
     assert total(robot) == pytest.approx(total(bare) + fingers, rel=1e-12)
 
 
-def _menagerie_fr3_arm() -> mujoco.MjModel:
-    """MuJoCo Menagerie's FR3 (fr3.xml) reduced to its arm: meshes (not shipped) and every geom
-    (its bodies' inertials are explicit), actuators, the fingers' tendon, equality and slide
-    joints and the keyframe removed; its armature set to 0 (a URDF has none)."""
-    spec = mujoco.MjSpec.from_string((DATA / "fr3.xml").read_text())
-    for items in (spec.geoms, spec.meshes, spec.actuators, spec.tendons, spec.equalities, spec.keys):
-        for item in list(items):
-            spec.delete(item)
-    for joint in list(spec.joints):
-        if joint.type == mujoco.mjtJoint.mjJNT_SLIDE:
-            spec.delete(joint)
-    model = spec.compile()
-    model.dof_armature[:] = 0.0
-    return model
-
-
 def test_menagerie_fr3_mjcf_against_the_fr3_urdf():
     """The same arm described twice (docs/URDF.md, "A MuJoCo MJCF of the same arm"): the MJCF's M
     and g (MuJoCo) within 1.5 % of the URDF's (Pinocchio), the hand's pose within 1 mm and 1e-3."""
     import pinocchio as pin
 
     robot, _ = load("fr3.urdf", "fr3_hand_tcp")
-    model = _menagerie_fr3_arm()
+    model = fr3_arm()
     assert [model.joint(i).name for i in range(model.njnt)] == [f"fr3_joint{i}" for i in range(1, 8)]
     data = mujoco.MjData(model)
     pdata = robot.pin_model.createData()
