@@ -136,7 +136,8 @@ def session(tmp_path_factory):
     return cwd, {}
 
 
-def _argv(text: str) -> list[str]:
+def command_argv(text: str) -> list[str]:
+    """A printed command line as run: ``dqadmittance`` the venv's script, ``python`` this Python."""
     argv = shlex.split(text)
     if argv[0] == "dqadmittance":
         argv[0] = str(DQA)
@@ -145,16 +146,32 @@ def _argv(text: str) -> list[str]:
     return argv
 
 
-def _run_upto(session, index: int) -> subprocess.CompletedProcess:
+def run_commands_upto(commands, session, index: int, env: dict | None = None) -> subprocess.CompletedProcess:
+    """Run ``commands[0..index]`` in order in the session's folder (each once), return the last."""
     cwd, done = session
-    env = dict(os.environ)
-    env.setdefault("MUJOCO_GL", "osmesa")
-    env.setdefault("MPLBACKEND", "Agg")
+    if env is None:
+        env = dict(os.environ)
+        env.setdefault("MUJOCO_GL", "osmesa")
+        env.setdefault("MPLBACKEND", "Agg")
     for i in range(index + 1):
         if i not in done:
-            done[i] = subprocess.run(_argv(RUN[i].text), cwd=cwd, env=env, capture_output=True, text=True,
+            done[i] = subprocess.run(command_argv(commands[i].text), cwd=cwd, env=env, capture_output=True, text=True,
                                      timeout=TIMEOUT_S)
     return done[index]
+
+
+def _run_upto(session, index: int) -> subprocess.CompletedProcess:
+    return run_commands_upto(RUN, session, index)
+
+
+def assert_ran_as_printed(c, done: subprocess.CompletedProcess, where: str) -> None:
+    """A printed command exited 0 without a traceback and printed what the page shows (or something)."""
+    assert done.returncode == 0, f"{where}\nexit status {done.returncode}\n{done.stdout}\n{done.stderr}"
+    assert "Traceback" not in done.stderr, f"{where}\n{done.stderr}"
+    if c.output is not None:
+        assert_same_output(c.output, done.stdout, where)
+    else:
+        assert done.stdout.strip(), f"{where}: printed nothing"
 
 
 def _last_digit(number: str) -> float:
@@ -183,13 +200,7 @@ def assert_same_output(printed: tuple[str, ...], got: str, where: str) -> None:
 def test_readme_command_runs_as_printed(session, index):
     c = RUN[index]
     done = _run_upto(session, index)
-    where = f"README line {c.line}: {c.text}"
-    assert done.returncode == 0, f"{where}\nexit status {done.returncode}\n{done.stdout}\n{done.stderr}"
-    assert "Traceback" not in done.stderr, f"{where}\n{done.stderr}"
-    if c.output is not None:
-        assert_same_output(c.output, done.stdout, where)
-    else:
-        assert done.stdout.strip(), f"{where}: printed nothing"
+    assert_ran_as_printed(c, done, f"README line {c.line}: {c.text}")
 
 
 def test_what_the_commands_write(session):

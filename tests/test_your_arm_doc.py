@@ -17,9 +17,9 @@ import pytest
 
 from tests.test_readme_commands import (
     TIMEOUT_S,
-    _argv,
-    assert_same_output,
+    assert_ran_as_printed,
     readme_commands,
+    run_commands_upto,
 )
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -46,12 +46,7 @@ def session(tmp_path_factory):
 
 
 def _run_upto(session, index: int) -> subprocess.CompletedProcess:
-    cwd, done = session
-    for i in range(index + 1):
-        if i not in done:
-            done[i] = subprocess.run(_argv(COMMANDS[i].text), cwd=cwd, env=_env(), capture_output=True, text=True,
-                                     timeout=TIMEOUT_S, check=False)
-    return done[index]
+    return run_commands_upto(COMMANDS, session, index, env=_env())
 
 
 def test_the_page_shows_the_tutorial_and_its_commands():
@@ -72,13 +67,7 @@ def test_the_page_shows_the_tutorial_and_its_commands():
 def test_doc_command_runs_as_printed(session, index):
     c = COMMANDS[index]
     done = _run_upto(session, index)
-    where = f"docs/YOUR_ARM.md line {c.line}: {c.text}"
-    assert done.returncode == 0, f"{where}\nexit status {done.returncode}\n{done.stdout}\n{done.stderr}"
-    assert "Traceback" not in done.stderr, f"{where}\n{done.stderr}"
-    if c.output is not None:
-        assert_same_output(c.output, done.stdout, where)
-    else:
-        assert done.stdout.strip(), f"{where}: printed nothing"
+    assert_ran_as_printed(c, done, f"docs/YOUR_ARM.md line {c.line}: {c.text}")
 
 
 def test_what_the_commands_write(session):
