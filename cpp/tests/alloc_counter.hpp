@@ -5,10 +5,14 @@
 // MuJoCo's and Eigen's allocations included; glibc's __libc_* underneath) and counted while
 // dqa::testing::alloc_counting is set. Each test proves the counter works with a canary
 // allocation that must be counted.
+#include <Eigen/Core>
+
 #include <atomic>
 #include <cstddef>
+#include <cstdio>
 #include <cstdlib>
 #include <new>
+#include <vector>
 
 extern "C" {
 void* __libc_malloc(size_t);
@@ -23,6 +27,31 @@ inline std::atomic<bool> alloc_counting{false};  ///< count while set
 inline std::atomic<long> alloc_count{0};         ///< allocations counted so far
 inline void count_allocation() {
   if (alloc_counting.load(std::memory_order_relaxed)) alloc_count.fetch_add(1, std::memory_order_relaxed);
+}
+
+/// Counts the allocations made while alive.
+struct Counted {
+  long start;
+  Counted() : start(alloc_count.load()) { alloc_counting = true; }
+  ~Counted() { alloc_counting = false; }
+  long made() const { return alloc_count.load() - start; }
+};
+
+/// The canary: a vector, a malloc and an Eigen::VectorXd inside a counted region must be counted.
+/// Returns 0, or 2 (with a message) when the counter does not work.
+inline int counter_canary() {
+  Counted c;
+  std::vector<double> v(16, 1.0);
+  void* volatile p = std::malloc(64);
+  std::free(p);
+  Eigen::VectorXd x = Eigen::VectorXd::Ones(9);
+  const long made = c.made();
+  std::printf("canary: %ld allocations counted (vector, malloc, Eigen::VectorXd; sum %g)\n", made, v[3] + x.sum());
+  if (made < 3) {
+    std::printf("FAIL: the allocation counter does not work\n");
+    return 2;
+  }
+  return 0;
 }
 }  // namespace dqa::testing
 

@@ -11,15 +11,7 @@
 
 #include "alloc_counter.hpp"
 
-static auto& g_counting = dqa::testing::alloc_counting;
-static auto& g_allocs = dqa::testing::alloc_count;
-
-struct Counted {
-  long start;
-  Counted() : start(g_allocs.load()) { g_counting = true; }
-  ~Counted() { g_counting = false; }
-  long made() const { return g_allocs.load() - start; }
-};
+using dqa::testing::Counted;
 
 template <int N>
 static int run(int steps) {
@@ -70,19 +62,7 @@ static int run(int steps) {
 }
 
 int main() {
-  {
-    Counted c;
-    std::vector<double> v(16, 1.0);
-    void* volatile p = std::malloc(64);
-    std::free(p);
-    Eigen::VectorXd x = Eigen::VectorXd::Ones(9);
-    const long made = c.made();
-    std::printf("canary: %ld allocations counted (vector, malloc, Eigen::VectorXd; sum %g)\n", made, v[3] + x.sum());
-    if (made < 3) {
-      std::printf("FAIL: the allocation counter does not work\n");
-      return 2;
-    }
-  }
+  if (int rc = dqa::testing::counter_canary()) return rc;
   int rc = run<7>(10000);
   rc |= run<Eigen::Dynamic>(10000);
   std::printf(rc == 0 ? "PASS: zero heap allocations in update() and wrench()\n" : "FAIL: heap allocations in a step\n");

@@ -20,15 +20,7 @@
 
 #include "alloc_counter.hpp"
 
-static auto& g_counting = dqa::testing::alloc_counting;
-static auto& g_allocs = dqa::testing::alloc_count;
-
-struct Counted {  // counts the allocations made while alive
-  long start;
-  Counted() : start(g_allocs.load()) { g_counting = true; }
-  ~Counted() { g_counting = false; }
-  long made() const { return g_allocs.load() - start; }
-};
+using dqa::testing::Counted;
 
 // -- a 7-joint arm with the testbed's F/T sensor pair ------------------------------------------
 static const char* kXml = R"(
@@ -128,19 +120,7 @@ static int run(const mjModel* m, mjData* d, int steps) {
 
 int main() {
   // canary: the counter must see what a step would allocate
-  {
-    Counted c;
-    std::vector<double> v(16, 1.0);
-    void* volatile p = std::malloc(64);
-    std::free(p);
-    Eigen::VectorXd x = Eigen::VectorXd::Ones(9);
-    const long made = c.made();
-    std::printf("canary: %ld allocations counted (vector, malloc, Eigen::VectorXd; sum %g)\n", made, v[3] + x.sum());
-    if (made < 3) {
-      std::printf("FAIL: the allocation counter does not work\n");
-      return 2;
-    }
-  }
+  if (int rc = dqa::testing::counter_canary()) return rc;
   char err[1000] = "";
   mjSpec* spec = mj_parseXMLString(kXml, nullptr, err, sizeof err);
   if (!spec) {
