@@ -20,7 +20,6 @@ bandwidth fitted to the push's rise (f̂'s projection on the push, 1 − e^{−K
 from __future__ import annotations
 
 import dataclasses
-import importlib.util
 import math
 import sys
 from pathlib import Path
@@ -39,11 +38,9 @@ START_TABLE, END_TABLE = "<!-- wrench_observer_table: begin -->", "<!-- wrench_o
 
 
 def _igt():
-    spec = importlib.util.spec_from_file_location("inner_gains_table", ROOT / "benchmarks" / "inner_gains_table.py")
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod
-    spec.loader.exec_module(mod)
-    return mod
+    import inner_gains_table  # beside this script (its folder is on sys.path)
+
+    return inner_gains_table
 
 
 def _trial(igt, name, preset, kind):

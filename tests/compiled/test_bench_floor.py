@@ -1,22 +1,16 @@
 """The floor benchmark's C++ program runs on a recorded trial and its fused step computes the
 same torques as the trial (the benchmark times real work, not a stand-in). No timing asserts."""
 
-import importlib.util
 import subprocess
-from pathlib import Path
 
 import numpy as np
 
 from dqadmittance.core import native_binary
-
-ROOT = Path(__file__).resolve().parents[2]
+from tests.benchmark_scripts import load_benchmark
 
 
 def _bench():
-    spec = importlib.util.spec_from_file_location("bench_floor", ROOT / "benchmarks" / "bench_floor.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_benchmark("bench_floor")
 
 
 def test_bench_floor_runs_on_a_recorded_trial(tmp_path):
@@ -42,8 +36,9 @@ def test_bench_floor_python_fused_step_reproduces_the_trials_torques():
     bench = _bench()
     spec, log = bench.record(0.5)
     model, adm, ctrl, safety = bench.parts(spec, log)
-    from dqadmittance.compiled import native
     from dqrobotics import DQ
+
+    from dqadmittance.compiled import native
 
     loop = native().ClosedLoop7(adm._core, ctrl._core, safety.tau_max, safety.saturated_per_joint)
     buf = np.empty((len(log), loop.width))

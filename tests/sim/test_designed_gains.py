@@ -11,26 +11,19 @@ benchmarks/inner_gains_table.py (docs/GAINS.md's table), which the last test run
 
 from __future__ import annotations
 
-import importlib.util
 import io
 import re
-import sys
 import warnings
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
+from tests.benchmark_scripts import load_benchmark
 
 
 @pytest.fixture(scope="module")
 def table():
-    spec = importlib.util.spec_from_file_location("inner_gains_table", ROOT / "benchmarks" / "inner_gains_table.py")
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod  # its dataclasses look their module up
-    spec.loader.exec_module(mod)
-    return mod
+    return load_benchmark("inner_gains_table")
 
 
 @pytest.fixture(autouse=True)

@@ -11,9 +11,6 @@ TAC. The default is the F/T sensor (the reproduction unchanged) and the log reco
 from __future__ import annotations
 
 import dataclasses
-import importlib.util
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -23,19 +20,15 @@ from dqadmittance.sim import testbed
 from dqadmittance.sim.testbed import get_preset
 from dqadmittance.sim.trial import run_trial
 from dqadmittance.tasks.wrench_profile import WrenchProfile
+from tests.benchmark_scripts import load_benchmark
 
-ROOT = Path(__file__).resolve().parents[2]
 PRESET = {"lwr4": "ideal", "panda": "panda-ideal"}
 T_PUSH, PUSH, SETTLE = 0.5, 1.5, 0.3
 
 
 @pytest.fixture(scope="module")
 def igt():
-    spec = importlib.util.spec_from_file_location("inner_gains_table", ROOT / "benchmarks" / "inner_gains_table.py")
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod
-    spec.loader.exec_module(mod)
-    return mod
+    return load_benchmark("inner_gains_table")
 
 
 def _yield(igt, name, controller, source):
@@ -82,10 +75,7 @@ def test_the_table_replays_a_trials_observer_exactly(igt):
     """benchmarks/wrench_observer_table.py measures the observer on a logged trial's readings and
     applied torques (the F/T in the loop): on an observer trial's own log, that replay gives the
     estimate the trial's admittance got, bit for bit."""
-    spec_ = importlib.util.spec_from_file_location("wrench_observer_table", ROOT / "benchmarks" / "wrench_observer_table.py")
-    table = importlib.util.module_from_spec(spec_)
-    sys.modules[spec_.name] = table
-    spec_.loader.exec_module(table)
+    table = load_benchmark("wrench_observer_table")
     _, log, _ = _yield(igt, "lwr4", "tac", "observer")
     spec = run_trial.__globals__["TrialSpec"].from_dict(log.meta["spec"])
     w = table.replay(spec, log, "none", 0.3)
